@@ -1,0 +1,69 @@
+"""raps-rl: robot RL over parameterized action primitives (RAPS) on MuJoCo suites.
+
+>>> import raps
+>>> env = raps.make("metaworld-drawer-close", control="primitives", obs="state", seed=0)
+>>> obs, info = env.reset()
+>>> obs, reward, terminated, truncated, info = env.step(env.unwrapped.encode_action("push", 0.1))
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from raps.env import RapsEnv  # noqa: E402
+from raps.suites import available_suites, make_task, suite_tasks  # noqa: E402
+
+__version__ = "0.1.0"
+
+_ROBOT_SUITES = ("robosuite",)
+
+
+def list_tasks(suite: str | None = None) -> list[str]:
+    """All task ids of the installed suites (or of one suite), e.g. 'metaworld-drawer-close'."""
+    suites = available_suites()
+    if suite is not None:
+        if suite not in suites:
+            raise ValueError(f"suite {suite!r} is not available; installed suites: {suites}")
+        suites = [suite]
+    return [t for s in suites for t in suite_tasks(s)]
+
+
+def make(task: str, *, control: str = "primitives", obs: str = "pixels", image_size: int = 64,
+         horizon: int | None = None, robot: str | None = None, seed: int = 0, **kwargs) -> RapsEnv:
+    """Build an environment for task id `task` ("<suite>-<task>", see `list_tasks()`).
+
+    control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action) or "raw" (the suite's native action).
+    obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
+    horizon: decisions per episode; default 5 (multi-task 15) for primitives, the suite's raw horizon.
+    robot: robosuite arm name; other suites take None.
+    seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
+    Other keyword arguments go to `RapsEnv`: primitive_set, dummy ("3dof" | "6dof" | None),
+    stop_tolerance, terminate_on_success, success_check_every, render_mode, render_size, record_every.
+    """
+    if not isinstance(seed, (int,)) or isinstance(seed, bool):
+        raise ValueError(f"seed must be an int, got {seed!r}")
+    task_kwargs = {}
+    if robot is not None:
+        if not task.startswith(_ROBOT_SUITES):
+            raise ValueError(f"robot= applies to {list(_ROBOT_SUITES)} tasks only, not {task!r}")
+        task_kwargs["robot"] = robot
+    env = RapsEnv(make_task(task, seed=seed, **task_kwargs), control=control, obs=obs, image_size=image_size,
+                  horizon=horizon, **kwargs)
+    env.reset(seed=seed)
+    return env
+
+
+def _register_gymnasium_ids() -> None:
+    import gymnasium as gym
+
+    for task_id in list_tasks():
+        gid = f"raps/{task_id}-v0"
+        if gid not in gym.registry:
+            gym.register(id=gid, entry_point="raps:make", kwargs={"task": task_id}, disable_env_checker=True)
+
+
+_register_gymnasium_ids()
+
+__all__ = ["RapsEnv", "list_tasks", "make"]

@@ -1,0 +1,209 @@
+"""`RapsEnv`: a Gymnasium env = one suite task + its arm + the primitive library (or raw control).
+
+Info contract of `step()` (DESIGN.md section 2), defined here once:
+
+* ``primitive`` (str), ``primitive_index`` (int): the primitive executed (raw control: "raw", -1);
+* ``low_level_steps`` (int): simulator-level steps actually executed by this step;
+* ``success`` (bool): task success reached at any probed low-level step of this step;
+* ``completed_tasks`` (list[str], multi-task only): subtasks completed so far this episode;
+* ``sim_unstable`` (bool, only when True): the simulator diverged; the episode is truncated.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from raps.primitives import ActionCodec, build_specs, execute
+from raps.render import FastRenderer
+from raps.suites.base import Task
+
+CONTROLS = ("primitives", "raw")
+OBS_MODES = ("pixels", "state", "both")
+
+
+class RapsEnv(gym.Env):
+    """See `raps.make` for the arguments."""
+
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 30}
+
+    def __init__(self, task: Task, *, control: str = "primitives", obs: str = "pixels", image_size: int = 64,
+                 horizon: int | None = None, primitive_set: list[str] | None = None, dummy: str | None = "3dof",
+                 stop_tolerance: float | None = None, terminate_on_success: bool = False,
+                 success_check_every: int = 10, render_mode: str | None = None, render_size: int = 256,
+                 record_every: int = 10):
+        _check_choice("control", control, CONTROLS)
+        _check_choice("obs", obs, OBS_MODES)
+        _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        for label, value in (("image_size", image_size), ("success_check_every", success_check_every),
+                             ("render_size", render_size), ("record_every", record_every)):
+            if not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{label} must be a positive integer, got {value!r}")
+        if horizon is not None and (not isinstance(horizon, (int, np.integer)) or horizon < 1):
+            raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
+        if stop_tolerance is not None and not (np.isfinite(stop_tolerance) and stop_tolerance > 0):
+            raise ValueError(f"stop_tolerance must be None or a positive float, got {stop_tolerance!r}")
+        self.task = task
+        self.arm = task.arm
+        self.control, self.obs_mode, self.image_size = control, obs, int(image_size)
+        self.stop_tolerance, self.terminate_on_success = stop_tolerance, terminate_on_success
+        self.success_check_every, self.record_every = int(success_check_every), int(record_every)
+        self.render_mode, self.render_size = render_mode, int(render_size)
+        d = task.defaults
+        self.horizon = int(horizon or (d.raw_horizon if control == "raw" else d.horizon))
+
+        if control == "primitives":
+            names = d.primitive_set if primitive_set is None else tuple(primitive_set)
+            self.primitives = build_specs(names, d.low_level_steps, d.move_range, dummy)
+            self.codec: ActionCodec | None = ActionCodec(self.primitives)
+            self.action_space = self.codec.space
+        else:
+            self.primitives, self.codec = [], None
+            self.action_space = task.raw_action_space
+
+        pixel_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
+        self.observation_space = {
+            "pixels": pixel_space,
+            "state": task.state_space,
+            "both": spaces.Dict({"pixels": pixel_space, "state": task.state_space}),
+        }[obs]
+        self._obs_renderer = FastRenderer(task.model, self.image_size, self.image_size, d.camera) \
+            if obs != "state" else None
+        self._view_renderer = FastRenderer(task.model, self.render_size, self.render_size, d.camera) \
+            if render_mode is not None else None
+        self._frames: list[np.ndarray] = []
+        self._t = 0
+        self._completed: set[str] = set()
+        self._bad_qacc = 0
+
+    # ---- public helpers of the contract ----------------------------------------------------------
+    def encode_action(self, name: str, *args: float) -> np.ndarray:
+        return self._require_codec().encode(name, *args)
+
+    def decode_action(self, action) -> tuple[str, np.ndarray]:
+        return self._require_codec().decode(action)
+
+    def _require_codec(self) -> ActionCodec:
+        if self.codec is None:
+            raise ValueError("encode_action/decode_action need control='primitives'")
+        return self.codec
+
+    # ---- gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.task.reset()
+        self._t = 0
+        self._completed = set()
+        self._bad_qacc = self._qacc_warnings()
+        self._frames = []
+        if self.render_mode == "rgb_array_list":
+            self._record()
+        return self._observe(), {}
+
+    def step(self, action):
+        if self.control == "raw":
+            return self._step_raw(action)
+        name, args = self.codec.decode(action)
+        index = self.codec.index(name)
+        on_step = None
+        if self.render_mode == "rgb_array_list":
+            every = self.record_every
+
+            def on_step(k: int) -> None:
+                if k % every == 0:
+                    self._record()
+
+        outcome = execute(self.arm, self.primitives[index], args, success_probe=self._probe,
+                          probe_every=self.success_check_every, stop_tolerance=self.stop_tolerance,
+                          on_step=on_step)
+        info = {"primitive": name, "primitive_index": index, "low_level_steps": outcome.low_level_steps,
+                "success": outcome.success, "args": args, "pos_error": outcome.final_pos_error}
+        return self._finish(outcome.success, info)
+
+    def _step_raw(self, action):
+        space = self.action_space
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"action cannot be converted to a float array: {e}") from None
+        if a.shape != space.shape:
+            raise ValueError(f"action has shape {a.shape}, expected {space.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action contains NaN or inf")
+        success = self.task.raw_step(np.clip(a, space.low, space.high))
+        if self.render_mode == "rgb_array_list" and (self._t + 1) % self.record_every == 0:
+            self._record()
+        info = {"primitive": "raw", "primitive_index": -1, "low_level_steps": 1, "success": success}
+        return self._finish(success, info)
+
+    def _finish(self, success: bool, info: dict):
+        self._t += 1
+        subtasks = self.task.subtasks
+        if subtasks:
+            newly = self._completed_now() - self._completed
+            self._completed |= newly
+            reward = float(len(newly))
+            info["completed_tasks"] = sorted(self._completed)
+            success = len(self._completed) == len(subtasks)
+            info["success"] = success
+        else:
+            reward = 1.0 if success else 0.0
+        terminated = bool(success and self.terminate_on_success)
+        truncated = self._t >= self.horizon
+        if self._qacc_warnings() > self._bad_qacc or not np.all(np.isfinite(self.task.data.qpos)):
+            info["sim_unstable"] = True
+            truncated = True
+        if self.render_mode == "rgb_array_list":
+            self._record()
+        return self._observe(), reward, terminated, bool(truncated and not terminated), info
+
+    def _completed_now(self) -> set[str]:
+        return set(self.task.completed())
+
+    def _probe(self) -> bool:
+        if self.task.subtasks:
+            self._completed |= self._completed_now() - self._completed
+            return False
+        return self.task.success()
+
+    def _qacc_warnings(self) -> int:
+        return int(self.task.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+    def _observe(self):
+        if self.obs_mode == "state":
+            return self.task.state()
+        mujoco.mj_forward(self.task.model, self.task.data)
+        pixels = self._obs_renderer.render(self.task.data)
+        if self.obs_mode == "pixels":
+            return pixels
+        return {"pixels": pixels, "state": self.task.state()}
+
+    # ---- rendering -------------------------------------------------------------------------------
+    def _record(self) -> None:
+        self._frames.append(self._view_renderer.render(self.task.data))
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")
+            return None
+        if self.render_mode == "rgb_array":
+            mujoco.mj_forward(self.task.model, self.task.data)
+            return self._view_renderer.render(self.task.data)
+        frames, self._frames = self._frames, []
+        return frames
+
+    def close(self) -> None:
+        for r in (self._obs_renderer, self._view_renderer):
+            if r is not None:
+                r.close()
+        self._obs_renderer = self._view_renderer = None
+        self.task.close()
+
+
+def _check_choice(label: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"{label}={value!r} is not allowed; choose one of {list(allowed)}")

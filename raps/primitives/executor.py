@@ -1,0 +1,76 @@
+"""Runs one primitive on an `Arm`: splits its step budget over its phases, clips targets to the
+workspace, probes task success at a fixed interval, and optionally stops a phase early."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from raps.arms.base import Arm
+from raps.arms.rotations import quat_angle
+from raps.primitives.library import PrimitiveSpec, target_quat
+
+#: The early-stop test runs every this many low-level steps (it reads poses, which costs more than a step).
+STOP_CHECK_EVERY = 5
+#: Rotation tolerance per metre of position tolerance: 1 cm <-> ~5.7 degrees.
+ANGLE_TOL_PER_METRE = 10.0
+
+
+@dataclass
+class Outcome:
+    low_level_steps: int
+    success: bool
+    #: Distance (m) between the end effector and the last phase's clipped target at the end.
+    final_pos_error: float
+
+
+def split_steps(total: int, weights: list[float]) -> list[int]:
+    w = np.asarray(weights, dtype=np.float64)
+    counts = np.floor(total * w / w.sum()).astype(int)
+    counts[-1] += total - counts.sum()
+    return [max(1, int(c)) for c in counts]
+
+
+def execute(arm: Arm, spec: PrimitiveSpec, args: np.ndarray, *, success_probe: Callable[[], bool],
+            probe_every: int = 10, stop_tolerance: float | None = None,
+            on_step: Callable[[int], None] | None = None) -> Outcome:
+    """Execute `spec(args)` on `arm`. `success_probe` is called every `probe_every` steps and after the
+    last one until it first returns True. `on_step(k)` (if given) runs after every low-level step."""
+    phases = spec.phases(args)
+    budgets = split_steps(spec.low_level_steps, [p.weight for p in phases])
+    executed, success, pos_err = 0, False, 0.0
+    for phase, budget in zip(phases, budgets):
+        start = arm.ee_pos()
+        goal = np.minimum(np.maximum(start + np.asarray(phase.delta_pos), arm.workspace_low), arm.workspace_high)
+        quat = target_quat(phase.rotation, arm.ee_quat())
+        grip = arm.gripper_cmd if phase.gripper is None else phase.gripper
+        arm.start_phase(goal - start, quat, grip, budget)
+        last_opening = arm.gripper()
+        for i in range(1, budget + 1):
+            arm.step()
+            executed += 1
+            if on_step is not None:
+                on_step(executed)
+            if not success and executed % probe_every == 0:
+                success = success_probe()
+            if stop_tolerance is not None and i % STOP_CHECK_EVERY == 0:
+                if phase.gripper_only:
+                    opening = arm.gripper()
+                    if i >= 2 * STOP_CHECK_EVERY and abs(opening - last_opening) < stop_tolerance:
+                        break
+                    last_opening = opening
+                elif _pose_reached(arm, goal, quat, stop_tolerance):
+                    break
+        # A twist swings the fingertips about the hand, so only translations have a position target.
+        pos_err = float(np.linalg.norm(arm.ee_pos() - goal)) if quat is None else 0.0
+    if not success:
+        success = success_probe()
+    return Outcome(executed, bool(success), pos_err)
+
+
+def _pose_reached(arm: Arm, goal: np.ndarray, quat: np.ndarray | None, tol: float) -> bool:
+    if quat is not None:
+        return quat_angle(arm.ee_quat(), quat) < ANGLE_TOL_PER_METRE * tol
+    return float(np.linalg.norm(arm.ee_pos() - goal)) < tol

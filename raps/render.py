@@ -1,0 +1,70 @@
+"""Fast offscreen rendering of small frames, headless with MUJOCO_GL=egl.
+
+MuJoCo's defaults are tuned for screenshots: a 4096 shadow map, 4x multisampling and a 640x480
+offscreen buffer. For 64x64 policy inputs they cost ~10x more than the picture needs. `FastRenderer`
+sizes the offscreen buffer to the frame and turns off shadows, reflections and multisampling. This is
+an image-quality choice, documented in the README, and every method we compare sees the same frames.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A free camera (lookat, distance, azimuth, elevation in degrees) or a named model camera."""
+
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    distance: float = 1.0
+    azimuth: float = 90.0
+    elevation: float = -30.0
+    name: str | None = None
+
+
+def configure_fast(model: mujoco.MjModel, width: int, height: int) -> None:
+    """Size the model's offscreen buffer to (width, height) and drop multisampling and shadow maps."""
+    model.vis.global_.offwidth = int(width)
+    model.vis.global_.offheight = int(height)
+    model.vis.quality.offsamples = 0
+    model.vis.quality.shadowsize = 0
+
+
+class FastRenderer:
+    """Renders (H, W, 3) uint8 frames of `data` from one camera with cheap settings."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, camera: CameraSpec, fast: bool = True):
+        # Each GL context allocates its offscreen buffer from the model's settings at creation, so
+        # several renderers of different sizes can share one model.
+        if fast:
+            configure_fast(model, width, height)
+        else:
+            model.vis.global_.offwidth = max(int(width), int(model.vis.global_.offwidth))
+            model.vis.global_.offheight = max(int(height), int(model.vis.global_.offheight))
+        self._renderer = mujoco.Renderer(model, height=int(height), width=int(width))
+        if fast:
+            flags = self._renderer.scene.flags
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        if camera.name is not None:
+            self._camera: mujoco.MjvCamera | str = camera.name
+        else:
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            cam.lookat[:] = camera.lookat
+            cam.distance, cam.azimuth, cam.elevation = camera.distance, camera.azimuth, camera.elevation
+            self._camera = cam
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        self._renderer.update_scene(data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        self._renderer.close()

@@ -1,0 +1,69 @@
+"""What a suite provides to `RapsEnv`: one simulated task, its arm, and its per-suite data.
+
+A suite owns the simulator; the environment owns the action space, episode bookkeeping and rendering.
+Per-suite differences (workspace, step budgets, move range, camera) are data here, never branches in
+the primitives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from raps.arms.base import Arm
+from raps.render import CameraSpec
+
+
+@dataclass(frozen=True)
+class SuiteDefaults:
+    """Per-suite primitive data and episode defaults."""
+
+    #: The suite's primitive set (Table 5), in canonical order.
+    primitive_set: tuple[str, ...]
+    #: Low-level steps per primitive (the paper's per-suite numbers).
+    low_level_steps: dict[str, int]
+    #: Largest distance (m) a single move argument can command.
+    move_range: float
+    #: Primitive horizon (single task 5, multi-task 15) and raw-control horizon.
+    horizon: int
+    raw_horizon: int
+    camera: CameraSpec
+
+
+class Task:
+    """One task instance. Subclasses implement the hooks below."""
+
+    defaults: SuiteDefaults
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    arm: Arm
+    raw_action_space: spaces.Box
+    state_space: spaces.Box
+    #: Subtask names for multi-task envs (empty for single-task).
+    subtasks: tuple[str, ...] = ()
+
+    def reset(self) -> None:
+        """Put the simulation in the task's initial state (deterministic for a given task seed)."""
+        raise NotImplementedError
+
+    def state(self) -> np.ndarray:
+        """Low-dimensional observation (float32), consistent with `state_space`."""
+        raise NotImplementedError
+
+    def success(self) -> bool:
+        """Task success in the current simulator state (called at the probe interval)."""
+        raise NotImplementedError
+
+    def completed(self) -> frozenset[str]:
+        """Subtasks complete in the current state (multi-task suites)."""
+        return frozenset()
+
+    def raw_step(self, action: np.ndarray) -> bool:
+        """One step of the suite's native low-level action; returns task success after it."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass

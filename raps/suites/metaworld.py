@@ -1,0 +1,135 @@
+"""Meta-World v3: all 50 tasks, single-task mode, Sawyer driven through its mocap weld.
+
+Task ids are `metaworld-<name>` (Meta-World's name without `-v3`). Single-task mode: the task
+parameters (object and goal positions, Meta-World's `rand_vec`) are drawn once, from the env's seed,
+out of the task's own random-reset space, and then stay fixed for every reset, as in the paper. Two
+envs with the same seed are the same MDP; a different seed gives a different fixed goal.
+
+We compose Meta-World, never patch it: the env object is used as Meta-World ships it. Our layer adds
+what it lacks: deterministic resets (the simulation data is cleared before Meta-World's own reset),
+the mocap-arm adapter for primitives, and a success probe that reuses Meta-World's `evaluate_state`.
+"""
+
+from __future__ import annotations
+
+import pickle
+from functools import cache
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from raps.arms.mocap import MocapArm, MocapArmConfig
+from raps.render import CameraSpec
+from raps.suites.base import SuiteDefaults, Task
+
+PRIMITIVES = ("grasp", "release", "lift", "drop", "push", "pull", "shift_right", "shift_left",
+              "move_delta_ee_pose", "top_grasp")
+
+#: Low-level steps (one mocap update + one 2.5 ms `mj_step` each): the original code's Metaworld numbers.
+LOW_LEVEL_STEPS = {
+    "grasp": 300, "release": 200, "lift": 300, "drop": 300, "push": 300, "pull": 300,
+    "shift_right": 300, "shift_left": 300, "move_delta_ee_pose": 300,
+    "x_twist": 300, "y_twist": 300, "angled_forward_grasp": 1100, "top_z_grasp": 250, "top_grasp": 1500,
+}
+
+#: A view from the front-right corner, above the table, that keeps the whole arm, the objects and the
+#: goal region in frame at 64x64 (Meta-World's named corner cameras render upside down in v3 and crop
+#: the arm).
+CAMERA = CameraSpec(lookat=(0.0, 0.65, 0.12), distance=1.35, azimuth=140.0, elevation=-30.0)
+
+DEFAULTS = SuiteDefaults(primitive_set=PRIMITIVES, low_level_steps=LOW_LEVEL_STEPS, move_range=0.3,
+                         horizon=5, raw_horizon=500, camera=CAMERA)
+
+
+@cache
+def _env_classes() -> dict[str, type]:
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    return {name.removesuffix("-v3"): cls for name, cls in ALL_V3_ENVIRONMENTS.items()}
+
+
+def task_names() -> list[str]:
+    return sorted(_env_classes())
+
+
+def sawyer_arm_config(env) -> MocapArmConfig:
+    """The mocap-arm adapter data for Meta-World's Sawyer (finger pads measure the opening like
+    Meta-World's own observation does; its two finger actuators take (+c, -c))."""
+    return MocapArmConfig(
+        mocap_body="mocap", hand_body="hand", ee_sites=("rightEndEffector", "leftEndEffector"),
+        gripper_actuators=(0, 1), gripper_open_ctrl=(-1.0, 1.0), gripper_closed_ctrl=(1.0, -1.0),
+        finger_bodies=("rightpad", "leftpad"), finger_open_distance=0.1,
+        mocap_low=tuple(env.mocap_low), mocap_high=tuple(env.mocap_high),
+    )
+
+
+class MetaworldTask(Task):
+    defaults = DEFAULTS
+
+    def __init__(self, name: str, seed: int = 0):
+        classes = _env_classes()
+        if name not in classes:
+            raise ValueError(f"unknown Meta-World task {name!r}; known: {sorted(classes)}")
+        self.name = name
+        cls = classes[name]
+        self.env = cls()
+        self.env.set_task(_single_task(self.env, cls, f"{name}-v3", seed))
+        self.model, self.data = self.env.model, self.env.data
+        self.arm = MocapArm(self.model, self.data, sawyer_arm_config(self.env))
+        self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.state_space = spaces.Box(-np.inf, np.inf, (39,), np.float32)
+        self._state: np.ndarray | None = None
+        self._probe_action = np.zeros(4)
+
+    def reset(self) -> None:
+        # Meta-World's reset leaves solver warm-starts, mocap pose and actuator state from the previous
+        # episode in MjData; clearing it first makes every reset of a task bit-identical.
+        mujoco.mj_resetData(self.model, self.data)
+        obs, _ = self.env.reset()
+        self.env.max_path_length = 10**9  # the episode length is ours (RapsEnv), not Meta-World's
+        self._state = obs.astype(np.float32)
+        self.arm.reset()
+
+    def state(self) -> np.ndarray:
+        """Meta-World's 39-D observation: hand, gripper, objects now and at the previous decision, goal."""
+        if self._state is None:
+            mujoco.mj_forward(self.model, self.data)
+            self._state = self.env._get_obs().astype(np.float32)
+        state, self._state = self._state, None
+        return state
+
+    def success(self) -> bool:
+        # `_get_obs` advances Meta-World's one-frame stack; a probe must not, so the stack is restored.
+        prev = self.env._prev_obs
+        obs = self.env._get_obs()
+        self.env._prev_obs = prev
+        self._probe_action[3] = self.arm.gripper_cmd
+        _, info = self.env.evaluate_state(obs, self._probe_action)
+        return bool(info["success"])
+
+    def raw_step(self, action: np.ndarray) -> bool:
+        obs, _, _, _, info = self.env.step(action)
+        self._state = np.asarray(obs, dtype=np.float32)
+        return bool(info["success"])
+
+    # Privileged state for scripted solutions and tests (not part of the observation contract).
+    def object_pos(self) -> np.ndarray:
+        return np.array(self.env._get_pos_objects()[:3])
+
+    def goal_pos(self) -> np.ndarray:
+        return np.array(self.env._target_pos)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _single_task(env, cls, env_name: str, seed: int):
+    """A Meta-World `Task` with the task parameters drawn from our own generator seeded by `seed`."""
+    space = env._random_reset_space
+    rng = np.random.default_rng(seed)
+    rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
+    data = {"env_cls": cls, "rand_vec": rand_vec, "partially_observable": False}
+    from metaworld.types import Task as MWTask
+
+    return MWTask(env_name=env_name, data=pickle.dumps(data))
