@@ -8,7 +8,9 @@ an image-quality choice, documented in the README, and every method we compare s
 
 from __future__ import annotations
 
+import atexit
 import os
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -36,6 +38,16 @@ def configure_fast(model: mujoco.MjModel, width: int, height: int) -> None:
     model.vis.quality.shadowsize = 0
 
 
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    # Free GL contexts before the EGL display goes away at interpreter exit (avoids noisy tracebacks).
+    for renderer in list(_LIVE):
+        renderer.close()
+
+
 class FastRenderer:
     """Renders (H, W, 3) uint8 frames of `data` from one camera with cheap settings."""
 
@@ -61,10 +73,13 @@ class FastRenderer:
             cam.lookat[:] = camera.lookat
             cam.distance, cam.azimuth, cam.elevation = camera.distance, camera.azimuth, camera.elevation
             self._camera = cam
+        _LIVE.add(self)
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render()
 
     def close(self) -> None:
-        self._renderer.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -125,11 +125,19 @@ class MetaworldTask(Task):
 
 
 def _single_task(env, cls, env_name: str, seed: int):
-    """A Meta-World `Task` with the task parameters drawn from our own generator seeded by `seed`."""
-    space = env._random_reset_space
-    rng = np.random.default_rng(seed)
-    rand_vec = rng.uniform(space.low, space.high, size=space.low.size)
-    data = {"env_cls": cls, "rand_vec": rand_vec, "partially_observable": False}
+    """A Meta-World `Task` whose parameters come from the env's own seeded generator.
+
+    Meta-World's resets reject some draws (e.g. soccer keeps ball and goal apart) and redraw; running
+    one reset with `seeded_rand_vec` lets Meta-World apply its own rules while drawing from a generator
+    we seeded, and the accepted vector is then frozen through the public `set_task`.
+    """
     from metaworld.types import Task as MWTask
 
+    env._freeze_rand_vec = False
+    env.seeded_rand_vec = True
+    env._set_task_called = True
+    env.seed(seed)
+    env.reset()
+    rand_vec = np.array(env._last_rand_vec)
+    data = {"env_cls": cls, "rand_vec": rand_vec, "partially_observable": False}
     return MWTask(env_name=env_name, data=pickle.dumps(data))

@@ -1,0 +1,124 @@
+"""Scripted primitive solutions of the paper's six Meta-World tasks.
+
+Privileged simulator state (object and goal positions) only picks the primitives' arguments; the
+motion is the ordinary primitive library through the ordinary action space. Each script is a
+generator: it looks at the state, yields one flat action, and is resumed after the env stepped it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from raps.env import RapsEnv
+
+
+class _Scene:
+    """Privileged reads of a Meta-World task plus helpers that clamp args to the primitives' ranges."""
+
+    def __init__(self, env: RapsEnv):
+        self.env = env
+        self.limit = env.task.defaults.move_range
+
+    @property
+    def ee(self) -> np.ndarray:
+        return self.env.arm.ee_pos()
+
+    @property
+    def obj(self) -> np.ndarray:
+        return self.env.task.state()[4:7].astype(np.float64)
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.env.task.goal_pos().astype(np.float64)
+
+    def goto(self, target) -> np.ndarray:
+        """move_delta_ee_pose toward an absolute end-effector target (clamped to the arg range)."""
+        delta = np.clip(np.asarray(target, dtype=np.float64) - self.ee, -self.limit, self.limit)
+        return self.env.encode_action("move_delta_ee_pose", *delta)
+
+    def top_grasp(self, target, grip: float = 1.0) -> np.ndarray:
+        """Move above `target` in xy, descend to its height, close the gripper."""
+        dx, dy = np.clip(np.asarray(target[:2]) - self.ee[:2], -self.limit, self.limit)
+        dz = float(np.clip(self.ee[2] - target[2], 0.0, self.limit))
+        return self.env.encode_action("top_grasp", dx, dy, dz, grip)
+
+    def act(self, name: str, *args: float) -> np.ndarray:
+        return self.env.encode_action(name, *args)
+
+
+def drawer_close(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    handle = s.obj
+    # The hand starts above the open drawer: back off and up, drop in front of the handle, push it home.
+    yield s.goto(handle + [0.0, -0.06, 0.12])
+    yield s.goto(handle + [0.0, -0.06, -0.01])
+    yield s.act("push", 0.25)
+
+
+def hand_insert(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    yield s.top_grasp(s.obj + [0.0, 0.0, -0.01])
+    yield s.goto(np.r_[s.goal[:2], s.ee[2] + 0.05])
+    yield s.goto(np.r_[s.goal[:2], s.goal[2] + 0.02])
+
+
+def soccer(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    ball, goal = s.obj, s.goal
+    direction = (goal - ball)[:2] / np.linalg.norm((goal - ball)[:2])
+    behind = ball[:2] - 0.07 * direction
+    yield s.goto(np.r_[behind, 0.1])
+    yield s.goto(np.r_[behind, 0.03])
+    # Dribble: push through the ball to just short of the goal.
+    yield s.goto(np.r_[goal[:2] - 0.04 * direction, 0.03])
+
+
+def sweep_into(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    yield s.top_grasp(s.obj + [0.0, 0.0, -0.01])
+    yield s.goto(np.r_[s.goal[:2], s.ee[2] + 0.02])
+    yield s.act("release", 1.0)
+
+
+def assembly(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    yield s.top_grasp(s.obj + [-0.02, 0.0, 0.0])
+    yield s.act("lift", 0.15)
+    peg = s.goal
+    yield s.goto(np.r_[peg[:2] + [0.12, 0.0], peg[2] + 0.14])
+    yield s.act("drop", 0.2)
+    yield s.act("release", 1.0)
+
+
+def disassemble(env: RapsEnv) -> Iterator[np.ndarray]:
+    s = _Scene(env)
+    yield s.top_grasp(s.obj + [-0.02, 0.0, 0.01])
+    yield s.act("lift", 0.25)
+
+
+SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
+    "metaworld-drawer-close": drawer_close,
+    "metaworld-hand-insert": hand_insert,
+    "metaworld-soccer": soccer,
+    "metaworld-sweep-into": sweep_into,
+    "metaworld-assembly": assembly,
+    "metaworld-disassemble": disassemble,
+}
+
+
+def run_solution(env, task_id: str) -> tuple[bool, int, list[str]]:
+    """Run the scripted solution on a reset env; returns (success at any step, primitives used, names)."""
+    if task_id not in SOLUTIONS:
+        raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(SOLUTIONS)}")
+    u = env.unwrapped
+    success, used, names = False, 0, []
+    for action in SOLUTIONS[task_id](u):
+        _, _, terminated, truncated, info = env.step(action)
+        used += 1
+        names.append(info["primitive"])
+        success = success or info["success"]
+        if terminated or truncated:
+            break
+    return success, used, names
