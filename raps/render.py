@@ -39,13 +39,17 @@ def configure_fast(model: mujoco.MjModel, width: int, height: int) -> None:
 
 
 _LIVE: weakref.WeakSet = weakref.WeakSet()
+_EXIT_HOOK = False
 
 
-@atexit.register
 def _close_all() -> None:
-    # Free GL contexts before the EGL display goes away at interpreter exit (avoids noisy tracebacks).
+    # Free GL contexts before MuJoCo's EGL display goes away at interpreter exit (its own atexit hook
+    # is registered when the first context is made; ours comes later, so it runs first).
     for renderer in list(_LIVE):
-        renderer.close()
+        try:
+            renderer.close()
+        except Exception:  # noqa: BLE001 - best effort at interpreter exit
+            pass
 
 
 class FastRenderer:
@@ -74,6 +78,10 @@ class FastRenderer:
             cam.distance, cam.azimuth, cam.elevation = camera.distance, camera.azimuth, camera.elevation
             self._camera = cam
         _LIVE.add(self)
+        global _EXIT_HOOK
+        if not _EXIT_HOOK:
+            atexit.register(_close_all)
+            _EXIT_HOOK = True
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
         self._renderer.update_scene(data, camera=self._camera)

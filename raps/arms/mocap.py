@@ -94,6 +94,11 @@ class MocapArm:
         if self._offset_calibrated is None:
             self._offset_calibrated = self._settled_offset()
         self._offset = self._offset_calibrated
+        # The mocap bounds limit the hand body; the end-effector point hangs below it, so its
+        # workspace is the same box shifted by the hand-to-fingertips offset.
+        ee_from_mocap = self.ee_pos() - (self.data.xpos[self._hand_id] + self._offset)
+        self.workspace_low = self.mocap_low + ee_from_mocap
+        self.workspace_high = self.mocap_high + ee_from_mocap
         ctrl = self.data.ctrl[self._grip_act_ids]
         span = self._grip_closed - self._grip_open
         self.gripper_cmd = float(np.clip(np.mean(2.0 * (ctrl - self._grip_open) / span - 1.0), -1.0, 1.0))

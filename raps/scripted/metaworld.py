@@ -70,9 +70,11 @@ def soccer(env: RapsEnv) -> Iterator[np.ndarray]:
     direction = (goal - ball)[:2] / np.linalg.norm((goal - ball)[:2])
     behind = ball[:2] - 0.07 * direction
     yield s.goto(np.r_[behind, 0.1])
-    yield s.goto(np.r_[behind, 0.03])
-    # Dribble: push through the ball to just short of the goal.
-    yield s.goto(np.r_[goal[:2] - 0.04 * direction, 0.03])
+    yield s.goto(np.r_[behind, 0.05])
+    # Dribble the ball along the ball-goal line; the goal's crossbar stops the wrist ~10 cm short of
+    # the goal centre, so the ball only just reaches the success radius (see README, known limits).
+    yield s.goto(np.r_[goal[:2], 0.05])
+    yield s.act("lift", 0.05)
 
 
 def sweep_into(env: RapsEnv) -> Iterator[np.ndarray]:
@@ -94,7 +96,13 @@ def assembly(env: RapsEnv) -> Iterator[np.ndarray]:
 
 def disassemble(env: RapsEnv) -> Iterator[np.ndarray]:
     s = _Scene(env)
-    yield s.top_grasp(s.obj + [-0.02, 0.0, 0.01])
+    # The wrench sits at a random yaw on its peg: grasp its handle 2.5 cm in from the end site, along
+    # the handle (ring centre -> end site). The hand starts 0.35 m away, beyond one move's range.
+    ring = env.task.data.body("RoundNut").xpos.copy()
+    along = (s.obj - ring) * [1.0, 1.0, 0.0]
+    grasp_at = s.obj - 0.025 * along / np.linalg.norm(along) + [0.0, 0.0, -0.01]
+    yield s.goto(grasp_at + [0.0, 0.0, 0.1])
+    yield s.top_grasp(grasp_at)
     yield s.act("lift", 0.25)
 
 
