@@ -1,0 +1,24 @@
+import numpy as np
+import pytest
+
+import raps
+
+TASKS = [t for t in raps.list_tasks() if t.startswith("metaworld-")]
+
+
+def test_fifty_tasks():
+    assert len(TASKS) == 50
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_task_resets_and_steps(task):
+    env = raps.make(task, obs="state", seed=1)
+    obs, _ = env.reset(seed=1)
+    assert obs.shape == (39,) and np.all(np.isfinite(obs))
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        obs, r, te, tr, info = env.step(rng.uniform(-1, 1, 25).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and info["low_level_steps"] > 0 and not info.get("sim_unstable")
+    raw = raps.make(task, obs="state", control="raw", seed=1)
+    obs, *_ = raw.step(np.zeros(4, np.float32))
+    assert obs.shape == (39,)

@@ -1,0 +1,135 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import raps
+
+TASK = "metaworld-drawer-close"
+
+
+@pytest.mark.parametrize("control", ["primitives", "raw"])
+@pytest.mark.parametrize("obs", ["state", "pixels", "both"])
+def test_check_env(control, obs):
+    env = raps.make(TASK, control=control, obs=obs)
+    check_env(env, skip_render_check=True)
+
+
+def test_spaces_and_info_contract():
+    env = raps.make(TASK, obs="state")
+    assert env.action_space == gym.spaces.Box(-1, 1, (25,), np.float32)
+    assert raps.make(TASK, control="raw", obs="state").action_space.shape == (4,)
+    obs, _ = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert {"primitive", "primitive_index", "low_level_steps", "success"} <= set(info)
+    assert info["primitive"] == env.unwrapped.primitives[info["primitive_index"]].name
+    assert reward == float(info["success"]) and not terminated
+
+
+def test_pixels_are_64x64_uint8_and_change_with_motion():
+    env = raps.make(TASK, obs="pixels")
+    o0, _ = env.reset(seed=0)
+    assert o0.shape == (64, 64, 3) and o0.dtype == np.uint8
+    o1, *_ = env.step(env.unwrapped.encode_action("lift", 0.2))
+    assert np.abs(o1.astype(int) - o0.astype(int)).sum() > 1000
+
+
+def rollout(env, actions):
+    out = [env.reset(seed=3)[0]]
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out.append((obs, r, te, tr, {k: v for k, v in info.items() if k != "args"}, info["args"]))
+    return out
+
+
+def _equal(a, b):
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, tuple):
+        return all(_equal(x, y) for x, y in zip(a, b))
+    return np.array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize("obs", ["state", "pixels"])
+def test_determinism_bit_identical(obs):
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 25)).astype(np.float32)
+    a = rollout(raps.make(TASK, obs=obs, seed=3), actions)
+    b = rollout(raps.make(TASK, obs=obs, seed=3), actions)
+    assert all(_equal(x, y) for x, y in zip(a, b))
+    # ... and a reset of the same env replays the episode exactly.
+    env = raps.make(TASK, obs=obs, seed=3)
+    first, second = rollout(env, actions), rollout(env, actions)
+    assert all(_equal(x, y) for x, y in zip(first, second))
+
+
+def test_seed_fixes_the_task():
+    s0 = raps.make("metaworld-reach", obs="state", seed=0).unwrapped.task.goal_pos()
+    s1 = raps.make("metaworld-reach", obs="state", seed=1).unwrapped.task.goal_pos()
+    again = raps.make("metaworld-reach", obs="state", seed=0).unwrapped.task.goal_pos()
+    assert np.array_equal(s0, again) and not np.allclose(s0, s1)
+
+
+@pytest.mark.parametrize("control,dim", [("primitives", 25), ("raw", 4)])
+def test_bad_actions_raise(control, dim):
+    env = raps.make(TASK, control=control, obs="state")
+    for bad in (np.full(dim, np.nan), np.r_[np.zeros(dim - 1), np.inf], np.zeros(dim + 1), np.zeros((1, dim))):
+        with pytest.raises(ValueError):
+            env.step(bad)
+    with pytest.raises(ValueError):
+        env.step(["a"] * dim)
+
+
+def test_out_of_range_values_clip():
+    a, b = raps.make(TASK, obs="state"), raps.make(TASK, obs="state")
+    action = a.unwrapped.encode_action("push", 0.3)
+    big = action * 5.0
+    oa, *_ = a.step(action)
+    ob, *_ = b.step(big)
+    assert np.array_equal(oa, ob)
+
+
+def test_horizon_truncates_and_terminate_on_success():
+    env = raps.make(TASK, obs="state", horizon=2)
+    env.reset(seed=0)
+    assert not env.step(env.action_space.sample())[3]
+    assert env.step(env.action_space.sample())[3]
+    assert raps.make(TASK, obs="state", control="raw").unwrapped.horizon == 500
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"task": "metaworld-drawer-shut"}, "unknown task.*metaworld-drawer-close"),
+    ({"task": "gibberish"}, "task id must look like"),
+    ({"task": "mujoco-ant"}, "unknown suite.*metaworld"),
+    ({"control": "joint"}, "control='joint'.*primitives"),
+    ({"obs": "rgb"}, "obs='rgb'.*pixels"),
+    ({"image_size": 0}, "image_size"),
+    ({"horizon": -1}, "horizon"),
+    ({"primitive_set": ["grasp", "teleport"]}, "teleport.*known"),
+    ({"dummy": "7dof"}, "dummy"),
+    ({"stop_tolerance": -0.1}, "stop_tolerance"),
+    ({"robot": "Panda"}, "robot= applies"),
+])
+def test_bad_make_arguments(kwargs, match):
+    kwargs = {"task": TASK, "obs": "state", **kwargs}
+    with pytest.raises(ValueError, match=match):
+        raps.make(kwargs.pop("task"), **kwargs)
+
+
+def test_gymnasium_id_and_list_tasks():
+    tasks = raps.list_tasks()
+    assert len([t for t in tasks if t.startswith("metaworld-")]) == 50
+    env = gym.make("raps/metaworld-drawer-close-v0", control="primitives", obs="state")
+    env.reset(seed=0)
+    assert env.action_space.shape == (25,)
+
+
+def test_low_level_frames_recorded():
+    env = raps.make(TASK, obs="state", render_mode="rgb_array_list", render_size=48, record_every=50)
+    env.reset(seed=0)
+    env.render()
+    env.step(env.unwrapped.encode_action("push", 0.1))
+    frames = env.render()
+    assert len(frames) == 300 // 50 + 1 and frames[0].shape == (48, 48, 3)
+    assert not np.array_equal(frames[0], frames[-1])
+    single = raps.make(TASK, obs="state", render_mode="rgb_array", render_size=32)
+    assert single.render().shape == (32, 32, 3)
