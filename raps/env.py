@@ -34,7 +34,7 @@ class RapsEnv(gym.Env):
     def __init__(self, task: Task, *, control: str = "primitives", obs: str = "pixels", image_size: int = 64,
                  horizon: int | None = None, primitive_set: list[str] | None = None, dummy: str | None = "3dof",
                  stop_tolerance: float | None = None, terminate_on_success: bool = False,
-                 success_check_every: int = 10, render_mode: str | None = None, render_size: int = 256,
+                 success_check_every: int = 50, render_mode: str | None = None, render_size: int = 256,
                  record_every: int = 10):
         _check_choice("control", control, CONTROLS)
         _check_choice("obs", obs, OBS_MODES)

@@ -45,8 +45,8 @@ class Arm(Protocol):
         `target_quat` (None: keep the current orientation command), and hold `gripper_cmd`."""
         ...
 
-    def step(self) -> None:
-        """Execute one low-level step of the current phase (one controller update + one sim step)."""
+    def step(self, n: int = 1) -> None:
+        """Execute `n` low-level steps of the current phase (each: one controller update + one sim step)."""
         ...
 
     def reset(self) -> None:

@@ -131,15 +131,19 @@ class MocapArm:
             self._quat_path = slerp(self._mocap_quat.copy(), normalize(np.asarray(target_quat, float)), s)
         self._i = 0
 
-    def step(self) -> None:
-        i = self._i
-        if i < self._reach:
-            self._mocap_pos[:] = self._path[i]
-            if self._quat_path is not None:
-                self._mocap_quat[:] = self._quat_path[i]
-            self._i = i + 1
-        mujoco.mj_step(self.model, self.data)
-
+    def step(self, n: int = 1) -> None:
+        # Hot path: locals only; once the path is done the mocap body just stays where it is.
+        model, data, path, quat_path = self.model, self.data, self._path, self._quat_path
+        mocap_pos, mocap_quat, step = self._mocap_pos, self._mocap_quat, mujoco.mj_step
+        i, reach = self._i, self._reach
+        for _ in range(n):
+            if i < reach:
+                mocap_pos[:] = path[i]
+                if quat_path is not None:
+                    mocap_quat[:] = quat_path[i]
+                i += 1
+            step(model, data)
+        self._i = i
 
 def smoothstep(n: int) -> np.ndarray:
     """Fractions 0 < s_1 < ... < s_n = 1 with zero velocity at both ends (3t^2 - 2t^3)."""

@@ -34,7 +34,7 @@ def split_steps(total: int, weights: list[float]) -> list[int]:
 
 
 def execute(arm: Arm, spec: PrimitiveSpec, args: np.ndarray, *, success_probe: Callable[[], bool],
-            probe_every: int = 10, stop_tolerance: float | None = None,
+            probe_every: int = 50, stop_tolerance: float | None = None,
             on_step: Callable[[int], None] | None = None) -> Outcome:
     """Execute `spec(args)` on `arm`. `success_probe` is called every `probe_every` steps and after the
     last one until it first returns True. `on_step(k)` (if given) runs after every low-level step."""
@@ -48,9 +48,19 @@ def execute(arm: Arm, spec: PrimitiveSpec, args: np.ndarray, *, success_probe: C
         grip = arm.gripper_cmd if phase.gripper is None else phase.gripper
         arm.start_phase(goal - start, quat, grip, budget)
         last_opening = arm.gripper()
-        for i in range(1, budget + 1):
-            arm.step()
-            executed += 1
+        # Step in chunks up to the next event (probe, early-stop check, frame), so the arm can run
+        # its inner loop without returning to Python bookkeeping every step.
+        stride = STOP_CHECK_EVERY if stop_tolerance is not None else budget
+        if on_step is not None:
+            stride = 1
+        i = 0
+        while i < budget:
+            chunk = min(stride, budget - i)
+            if not success:
+                chunk = min(chunk, probe_every - executed % probe_every)
+            arm.step(chunk)
+            i += chunk
+            executed += chunk
             if on_step is not None:
                 on_step(executed)
             if not success and executed % probe_every == 0:

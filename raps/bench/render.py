@@ -1,0 +1,59 @@
+"""Rendering: 64x64 frames/s of `FastRenderer` vs MuJoCo's `Renderer` with the model's default
+settings, on the same scene, in the same run."""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import mujoco
+
+import raps
+from raps.bench.common import append_report
+from raps.render import FastRenderer
+
+
+def _fps(render, data, seconds: float) -> float:
+    render(data)  # warm-up
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        render(data)
+        n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def run(task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float = 3.0, write: bool = True) -> dict:
+    env = raps.make(task_id, obs="state")
+    task = env.unwrapped.task
+    camera = task.defaults.camera
+    # The baseline renders an untouched copy of the model as loaded (a state env never creates a
+    # renderer, so its visual settings are still the model's own), from the same free camera.
+    baseline_model = copy.deepcopy(task.model)
+    baseline = mujoco.Renderer(baseline_model, size, size)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (camera.lookat, camera.distance, camera.azimuth,
+                                                                camera.elevation)
+
+    def render_default(data):
+        baseline.update_scene(data, camera=cam)
+        return baseline.render()
+
+    fast = FastRenderer(task.model, size, size, camera)
+    mujoco.mj_forward(task.model, task.data)
+    default_fps = _fps(render_default, task.data, seconds)
+    fast_fps = _fps(fast.render, task.data, seconds)
+    default_fps = 0.5 * (default_fps + _fps(render_default, task.data, seconds))  # bracket the fast run
+    speedup = fast_fps / default_fps
+    if write:
+        append_report(f"Rendering {size}x{size} ({task_id})", f"raps bench render --task {task_id}",
+                      [f"- MuJoCo Renderer, model defaults ({baseline_model.vis.global_.offwidth}x"
+                       f"{baseline_model.vis.global_.offheight} buffer, {baseline_model.vis.quality.offsamples}x MSAA, "
+                       f"{baseline_model.vis.quality.shadowsize} shadow map): "
+                       f"{default_fps:.1f} frames/s",
+                       f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections): {fast_fps:.1f} frames/s",
+                       f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)"])
+    baseline.close()
+    fast.close()
+    return {"default_fps": default_fps, "fast_fps": fast_fps, "speedup": speedup}
+

@@ -1,0 +1,84 @@
+"""The `raps` command line: `raps demo`, `raps bench <name>`, `raps tasks`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+BENCHES = ("overhead", "render", "episode", "stop-tolerance", "all")
+
+
+def _demo(args) -> int:
+    from raps.demo import DemoConfig, run
+
+    run(DemoConfig(out=Path(args.out), seeds=args.seeds, video_size=args.video_size,
+                   record_every=args.record_every))
+    return 0
+
+
+def _bench(args) -> int:
+    from raps.bench import episode, overhead, render, stop_tolerance
+
+    names = BENCHES[:-1] if args.name == "all" else (args.name,)
+    for name in names:
+        if name == "overhead":
+            overhead.run(args.task or "metaworld-drawer-close", success_check_every=args.success_check_every)
+        elif name == "render":
+            render.run(args.task or "metaworld-drawer-close")
+        elif name == "episode":
+            episode.run(args.task or "metaworld-drawer-close")
+        elif name == "stop-tolerance":
+            stop_tolerance.run(args.task or "metaworld-reach")
+    return 0
+
+
+def _tasks(args) -> int:
+    import raps
+
+    print("\n".join(raps.list_tasks(args.suite)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="raps", description="Robot RL over parameterized action primitives.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="scripted primitive solutions of six Meta-World tasks: videos + plots")
+    demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
+    demo.add_argument("--seeds", type=_positive, default=5, help="seeds per task for the success table")
+    demo.add_argument("--video-size", type=_positive, default=256, help="video frame edge in pixels")
+    demo.add_argument("--record-every", type=_positive, default=20, help="low-level steps per video frame")
+    demo.set_defaults(func=_demo)
+    bench = sub.add_parser("bench", help="benchmarks; results are appended to docs/benchmarks.md")
+    bench.add_argument("name", choices=BENCHES)
+    bench.add_argument("--task", default=None, help="task id (default depends on the benchmark)")
+    bench.add_argument("--success-check-every", type=_positive, default=50,
+                       help="success probe interval for the overhead benchmark")
+    bench.set_defaults(func=_bench)
+    tasks = sub.add_parser("tasks", help="list the registered task ids")
+    tasks.add_argument("--suite", default=None)
+    tasks.set_defaults(func=_tasks)
+    return parser
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:
+        print(f"raps: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

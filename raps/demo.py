@@ -1,0 +1,104 @@
+"""`raps demo`: scripted primitive solutions of the paper's six Meta-World tasks, on the CPU.
+
+Writes, under the output directory: one mp4 per task (low-level frames, so the motion of every
+primitive is visible), a PNG contact sheet (one row per task: the start and the end of each
+primitive), and `summary.csv`; prints a success table.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+
+import raps
+from raps.scripted.metaworld import SOLUTIONS, run_solution
+
+
+@dataclass
+class DemoConfig:
+    out: Path = Path("demo_out")
+    """Output directory (created; existing files of the same names are replaced, nothing else)."""
+    seeds: int = 5
+    """Seeds per task for the success table (the video shows the first)."""
+    video_size: int = 256
+    """Edge of the video frames in pixels."""
+    record_every: int = 20
+    """Record one video frame every this many low-level steps."""
+
+
+def _episode_frames(task: str, seed: int, cfg: DemoConfig) -> tuple[bool, list[str], list[np.ndarray], list]:
+    env = raps.make(task, obs="state", seed=seed, render_mode="rgb_array_list", render_size=cfg.video_size,
+                    record_every=cfg.record_every)
+    env.reset(seed=seed)
+    frames = env.render()
+    keyframes = [frames[0]]
+    success, names = False, []
+    for action in SOLUTIONS[task](env.unwrapped):
+        _, _, terminated, truncated, info = env.step(action)
+        new = env.render()
+        frames += new
+        keyframes.append(new[-1])
+        names.append(info["primitive"])
+        success = success or info["success"]
+        if terminated or truncated:
+            break
+    env.close()
+    return success, names, frames, keyframes
+
+
+def _label(frame: np.ndarray, ok: bool) -> np.ndarray:
+    out = frame.copy()
+    out[:6, :] = (40, 200, 40) if ok else (220, 40, 40)  # a green / red bar marks success
+    return out
+
+
+def run(cfg: DemoConfig) -> list[dict]:
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    rows, sheet_rows = [], []
+    for task in sorted(SOLUTIONS):
+        t0 = time.perf_counter()
+        ok, names, frames, keyframes = _episode_frames(task, 0, cfg)
+        imageio.mimwrite(cfg.out / f"{task}.mp4", frames, fps=30, macro_block_size=16)
+        sheet_rows.append([_label(k, ok) for k in keyframes])
+        wins = int(ok)
+        for seed in range(1, cfg.seeds):
+            env = raps.make(task, obs="state", seed=seed)
+            wins += run_solution(env, task)[0]
+            env.close()
+        rows.append({"task": task, "success": wins / cfg.seeds, "seeds": cfg.seeds,
+                     "primitives": " ".join(names), "seconds": round(time.perf_counter() - t0, 2)})
+        print(f"{task:28s} success {wins}/{cfg.seeds}  [{' '.join(names)}]")
+    width = max(len(r) for r in sheet_rows)
+    blank = np.zeros_like(sheet_rows[0][0])
+    sheet = np.concatenate([np.concatenate(r + [blank] * (width - len(r)), axis=1) for r in sheet_rows], axis=0)
+    imageio.imwrite(cfg.out / "contact_sheet.png", sheet)
+    with open(cfg.out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    _plot(rows, cfg.out / "success.png")
+    print(f"wrote {len(rows)} videos, contact_sheet.png, success.png and summary.csv to {cfg.out}/")
+    return rows
+
+
+def _plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3))
+    names = [r["task"].removeprefix("metaworld-") for r in rows]
+    ax.bar(names, [r["success"] for r in rows], color="tab:green")
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate")
+    ax.set_title(f"Scripted primitive solutions, Meta-World ({rows[0]['seeds']} seeds each)")
+    ax.tick_params(axis="x", rotation=20)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
