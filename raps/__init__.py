@@ -30,8 +30,17 @@ def list_tasks(suite: str | None = None) -> list[str]:
     return [t for s in suites for t in suite_tasks(s)]
 
 
-def make(task: str, *, control: str = "primitives", obs: str = "pixels", image_size: int = 64,
-         horizon: int | None = None, robot: str | None = None, seed: int = 0, **kwargs) -> RapsEnv:
+def make(
+    task: str,
+    *,
+    control: str = "primitives",
+    obs: str = "pixels",
+    image_size: int = 64,
+    horizon: int | None = None,
+    robot: str | None = None,
+    seed: int = 0,
+    **kwargs,
+) -> RapsEnv:
     """Build an environment for task id `task` ("<suite>-<task>", see `list_tasks()`).
 
     control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action) or "raw" (the suite's native action).
@@ -49,8 +58,14 @@ def make(task: str, *, control: str = "primitives", obs: str = "pixels", image_s
         if not task.startswith(_ROBOT_SUITES):
             raise ValueError(f"robot= applies to {list(_ROBOT_SUITES)} tasks only, not {task!r}")
         task_kwargs["robot"] = robot
-    env = RapsEnv(make_task(task, seed=seed, **task_kwargs), control=control, obs=obs, image_size=image_size,
-                  horizon=horizon, **kwargs)
+    env = RapsEnv(
+        make_task(task, seed=seed, **task_kwargs),
+        control=control,
+        obs=obs,
+        image_size=image_size,
+        horizon=horizon,
+        **kwargs,
+    )
     env.reset(seed=seed)
     return env
 

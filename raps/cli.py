@@ -12,8 +12,11 @@ BENCHES = ("overhead", "render", "episode", "stop-tolerance", "all")
 def _demo(args) -> int:
     from raps.demo import DemoConfig, run
 
-    run(DemoConfig(out=Path(args.out), seeds=args.seeds, video_size=args.video_size,
-                   record_every=args.record_every))
+    run(
+        DemoConfig(
+            out=Path(args.out), seeds=args.seeds, video_size=args.video_size, record_every=args.record_every
+        )
+    )
     return 0
 
 
@@ -41,7 +44,9 @@ def _tasks(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="raps", description="Robot RL over parameterized action primitives.")
+    parser = argparse.ArgumentParser(
+        prog="raps", description="Robot RL over parameterized action primitives."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="scripted primitive solutions of six Meta-World tasks: videos + plots")
     demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
@@ -52,8 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks; results are appended to docs/benchmarks.md")
     bench.add_argument("name", choices=BENCHES)
     bench.add_argument("--task", default=None, help="task id (default depends on the benchmark)")
-    bench.add_argument("--success-check-every", type=_positive, default=50,
-                       help="success probe interval for the overhead benchmark")
+    bench.add_argument(
+        "--success-check-every",
+        type=_positive,
+        default=50,
+        help="success probe interval for the overhead benchmark",
+    )
     bench.set_defaults(func=_bench)
     tasks = sub.add_parser("tasks", help="list the registered task ids")
     tasks.add_argument("--suite", default=None)

@@ -32,8 +32,14 @@ class DemoConfig:
 
 
 def _episode_frames(task: str, seed: int, cfg: DemoConfig) -> tuple[bool, list[str], list[np.ndarray], list]:
-    env = raps.make(task, obs="state", seed=seed, render_mode="rgb_array_list", render_size=cfg.video_size,
-                    record_every=cfg.record_every)
+    env = raps.make(
+        task,
+        obs="state",
+        seed=seed,
+        render_mode="rgb_array_list",
+        render_size=cfg.video_size,
+        record_every=cfg.record_every,
+    )
     env.reset(seed=seed)
     frames = env.render()
     keyframes = [frames[0]]
@@ -70,12 +76,21 @@ def run(cfg: DemoConfig) -> list[dict]:
             env = raps.make(task, obs="state", seed=seed)
             wins += run_solution(env, task)[0]
             env.close()
-        rows.append({"task": task, "success": wins / cfg.seeds, "seeds": cfg.seeds,
-                     "primitives": " ".join(names), "seconds": round(time.perf_counter() - t0, 2)})
+        rows.append(
+            {
+                "task": task,
+                "success": wins / cfg.seeds,
+                "seeds": cfg.seeds,
+                "primitives": " ".join(names),
+                "seconds": round(time.perf_counter() - t0, 2),
+            }
+        )
         print(f"{task:28s} success {wins}/{cfg.seeds}  [{' '.join(names)}]")
     width = max(len(r) for r in sheet_rows)
     blank = np.zeros_like(sheet_rows[0][0])
-    sheet = np.concatenate([np.concatenate(r + [blank] * (width - len(r)), axis=1) for r in sheet_rows], axis=0)
+    sheet = np.concatenate(
+        [np.concatenate(r + [blank] * (width - len(r)), axis=1) for r in sheet_rows], axis=0
+    )
     imageio.imwrite(cfg.out / "contact_sheet.png", sheet)
     with open(cfg.out / "summary.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

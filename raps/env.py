@@ -31,16 +31,32 @@ class RapsEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 30}
 
-    def __init__(self, task: Task, *, control: str = "primitives", obs: str = "pixels", image_size: int = 64,
-                 horizon: int | None = None, primitive_set: list[str] | None = None, dummy: str | None = "3dof",
-                 stop_tolerance: float | None = None, terminate_on_success: bool = False,
-                 success_check_every: int = 50, render_mode: str | None = None, render_size: int = 256,
-                 record_every: int = 10):
+    def __init__(
+        self,
+        task: Task,
+        *,
+        control: str = "primitives",
+        obs: str = "pixels",
+        image_size: int = 64,
+        horizon: int | None = None,
+        primitive_set: list[str] | None = None,
+        dummy: str | None = "3dof",
+        stop_tolerance: float | None = None,
+        terminate_on_success: bool = False,
+        success_check_every: int = 50,
+        render_mode: str | None = None,
+        render_size: int = 256,
+        record_every: int = 10,
+    ):
         _check_choice("control", control, CONTROLS)
         _check_choice("obs", obs, OBS_MODES)
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
-        for label, value in (("image_size", image_size), ("success_check_every", success_check_every),
-                             ("render_size", render_size), ("record_every", record_every)):
+        for label, value in (
+            ("image_size", image_size),
+            ("success_check_every", success_check_every),
+            ("render_size", render_size),
+            ("record_every", record_every),
+        ):
             if not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{label} must be a positive integer, got {value!r}")
         if horizon is not None and (not isinstance(horizon, (int, np.integer)) or horizon < 1):
@@ -71,10 +87,14 @@ class RapsEnv(gym.Env):
             "state": task.state_space,
             "both": spaces.Dict({"pixels": pixel_space, "state": task.state_space}),
         }[obs]
-        self._obs_renderer = FastRenderer(task.model, self.image_size, self.image_size, d.camera) \
-            if obs != "state" else None
-        self._view_renderer = FastRenderer(task.model, self.render_size, self.render_size, d.camera) \
-            if render_mode is not None else None
+        self._obs_renderer = (
+            FastRenderer(task.model, self.image_size, self.image_size, d.camera) if obs != "state" else None
+        )
+        self._view_renderer = (
+            FastRenderer(task.model, self.render_size, self.render_size, d.camera)
+            if render_mode is not None
+            else None
+        )
         self._frames: list[np.ndarray] = []
         self._t = 0
         self._completed: set[str] = set()
@@ -117,11 +137,23 @@ class RapsEnv(gym.Env):
                 if k % every == 0:
                     self._record()
 
-        outcome = execute(self.arm, self.primitives[index], args, success_probe=self._probe,
-                          probe_every=self.success_check_every, stop_tolerance=self.stop_tolerance,
-                          on_step=on_step)
-        info = {"primitive": name, "primitive_index": index, "low_level_steps": outcome.low_level_steps,
-                "success": outcome.success, "args": args, "pos_error": outcome.final_pos_error}
+        outcome = execute(
+            self.arm,
+            self.primitives[index],
+            args,
+            success_probe=self._probe,
+            probe_every=self.success_check_every,
+            stop_tolerance=self.stop_tolerance,
+            on_step=on_step,
+        )
+        info = {
+            "primitive": name,
+            "primitive_index": index,
+            "low_level_steps": outcome.low_level_steps,
+            "success": outcome.success,
+            "args": args,
+            "pos_error": outcome.final_pos_error,
+        }
         return self._finish(outcome.success, info)
 
     def _step_raw(self, action):

@@ -56,12 +56,15 @@ def test_encode_rejects_out_of_range_and_unknown():
         codec.encode("grasp", float("nan"))
 
 
-@pytest.mark.parametrize("bad,match", [
-    (np.zeros(3), "shape"),
-    (np.full(25, np.nan), "NaN or inf"),
-    (np.r_[np.zeros(24), np.inf], "NaN or inf"),
-    ("not an action", "cannot be converted"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (np.zeros(3), "shape"),
+        (np.full(25, np.nan), "NaN or inf"),
+        (np.r_[np.zeros(24), np.inf], "NaN or inf"),
+        ("not an action", "cannot be converted"),
+    ],
+)
 def test_decode_rejects_bad_actions(bad, match):
     codec = ActionCodec(build_specs(MW.primitive_set, MW.low_level_steps, MW.move_range))
     with pytest.raises(ValueError, match=match):

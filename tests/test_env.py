@@ -72,7 +72,12 @@ def test_seed_fixes_the_task():
 @pytest.mark.parametrize("control,dim", [("primitives", 25), ("raw", 4)])
 def test_bad_actions_raise(control, dim):
     env = raps.make(TASK, control=control, obs="state")
-    for bad in (np.full(dim, np.nan), np.r_[np.zeros(dim - 1), np.inf], np.zeros(dim + 1), np.zeros((1, dim))):
+    for bad in (
+        np.full(dim, np.nan),
+        np.r_[np.zeros(dim - 1), np.inf],
+        np.zeros(dim + 1),
+        np.zeros((1, dim)),
+    ):
         with pytest.raises(ValueError):
             env.step(bad)
     with pytest.raises(ValueError):
@@ -96,19 +101,22 @@ def test_horizon_truncates_and_terminate_on_success():
     assert raps.make(TASK, obs="state", control="raw").unwrapped.horizon == 500
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"task": "metaworld-drawer-shut"}, "unknown task.*metaworld-drawer-close"),
-    ({"task": "gibberish"}, "task id must look like"),
-    ({"task": "mujoco-ant"}, "unknown suite.*metaworld"),
-    ({"control": "joint"}, "control='joint'.*primitives"),
-    ({"obs": "rgb"}, "obs='rgb'.*pixels"),
-    ({"image_size": 0}, "image_size"),
-    ({"horizon": -1}, "horizon"),
-    ({"primitive_set": ["grasp", "teleport"]}, "teleport.*known"),
-    ({"dummy": "7dof"}, "dummy"),
-    ({"stop_tolerance": -0.1}, "stop_tolerance"),
-    ({"robot": "Panda"}, "robot= applies"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"task": "metaworld-drawer-shut"}, "unknown task.*metaworld-drawer-close"),
+        ({"task": "gibberish"}, "task id must look like"),
+        ({"task": "mujoco-ant"}, "unknown suite.*metaworld"),
+        ({"control": "joint"}, "control='joint'.*primitives"),
+        ({"obs": "rgb"}, "obs='rgb'.*pixels"),
+        ({"image_size": 0}, "image_size"),
+        ({"horizon": -1}, "horizon"),
+        ({"primitive_set": ["grasp", "teleport"]}, "teleport.*known"),
+        ({"dummy": "7dof"}, "dummy"),
+        ({"stop_tolerance": -0.1}, "stop_tolerance"),
+        ({"robot": "Panda"}, "robot= applies"),
+    ],
+)
 def test_bad_make_arguments(kwargs, match):
     kwargs = {"task": TASK, "obs": "state", **kwargs}
     with pytest.raises(ValueError, match=match):

@@ -7,7 +7,14 @@ import raps
 from raps.arms.rotations import quat_angle, quat_mul
 from raps.primitives import PRIMITIVE_NAMES
 
-AXES = {"lift": (2, 1), "drop": (2, -1), "push": (1, 1), "pull": (1, -1), "shift_right": (0, 1), "shift_left": (0, -1)}
+AXES = {
+    "lift": (2, 1),
+    "drop": (2, -1),
+    "push": (1, 1),
+    "pull": (1, -1),
+    "shift_right": (0, 1),
+    "shift_left": (0, -1),
+}
 
 
 def make(**kw):
@@ -35,8 +42,11 @@ def test_directional_moves_follow_world_axes(env, name, dist):
         step(env, "lift", 0.1)
     axis, sign = AXES[name]
     delta, info = step(env, name, dist)
-    assert info["primitive"] == name and info["low_level_steps"] == env.unwrapped.primitives[
-        env.unwrapped.codec.index(name)].low_level_steps
+    assert (
+        info["primitive"] == name
+        and info["low_level_steps"]
+        == env.unwrapped.primitives[env.unwrapped.codec.index(name)].low_level_steps
+    )
     assert delta[axis] * sign == pytest.approx(dist, abs=0.02 if dist == 0.05 else 0.005)
     off_axis = np.delete(delta, axis)
     assert np.all(np.abs(off_axis) < 0.01)

@@ -39,8 +39,9 @@ class Arm(Protocol):
         """Gripper opening, 0 = closed .. 1 = fully open."""
         ...
 
-    def start_phase(self, delta_pos: np.ndarray, target_quat: np.ndarray | None, gripper_cmd: float,
-                    steps: int) -> None:
+    def start_phase(
+        self, delta_pos: np.ndarray, target_quat: np.ndarray | None, gripper_cmd: float, steps: int
+    ) -> None:
         """Plan the next `steps` low-level steps: move the hand by `delta_pos` (world, m), turn it to
         `target_quat` (None: keep the current orientation command), and hold `gripper_cmd`."""
         ...

@@ -145,6 +145,7 @@ class MocapArm:
             step(model, data)
         self._i = i
 
+
 def smoothstep(n: int) -> np.ndarray:
     """Fractions 0 < s_1 < ... < s_n = 1 with zero velocity at both ends (3t^2 - 2t^3)."""
     t = np.arange(1, n + 1, dtype=np.float64) / n

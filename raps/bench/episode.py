@@ -67,17 +67,26 @@ def run(task_id: str = "metaworld-drawer-close", episodes: int = 5, write: bool 
     enc = encoder_forward_seconds()
     latency = (enc or 0.0) + ROUND_TRIP_S
     p_real, r_real = p_s + p_dec * latency, r_s + r_dec * latency
-    result = {"prim_s": p_s, "raw_s": r_s, "sim_ratio": r_s / p_s, "latency_s": latency,
-              "real_ratio": r_real / p_real}
+    result = {
+        "prim_s": p_s,
+        "raw_s": r_s,
+        "sim_ratio": r_s / p_s,
+        "latency_s": latency,
+        "real_ratio": r_real / p_real,
+    }
     if write:
         enc_txt = f"{enc * 1e3:.2f} ms (measured, 1 thread)" if enc is not None else "not measured (no torch)"
-        append_report(f"Episode cost, 64x64 pixels, random policy ({task_id})",
-                      f"raps bench episode --task {task_id}", [
-                          f"- primitives: {p_dec} decisions, {p_low:.0f} low-level steps, {p_s:.3f} s/episode",
-                          f"- raw: {r_dec} decisions, {r_low:.0f} low-level steps, {r_s:.3f} s/episode",
-                          f"- simulation only: raw / primitives = **{r_s / p_s:.2f}x**",
-                          f"- latency model per decision: encoder forward {enc_txt} + {ROUND_TRIP_S * 1e3:.0f} ms "
-                          f"command round trip",
-                          f"- with latency: primitives {p_real:.2f} s, raw {r_real:.2f} s per episode: "
-                          f"**{r_real / p_real:.1f}x** (paper, real xArm6: 16.49 s vs 0.51 s = 32x)"])
+        append_report(
+            f"Episode cost, 64x64 pixels, random policy ({task_id})",
+            f"raps bench episode --task {task_id}",
+            [
+                f"- primitives: {p_dec} decisions, {p_low:.0f} low-level steps, {p_s:.3f} s/episode",
+                f"- raw: {r_dec} decisions, {r_low:.0f} low-level steps, {r_s:.3f} s/episode",
+                f"- simulation only: raw / primitives = **{r_s / p_s:.2f}x**",
+                f"- latency model per decision: encoder forward {enc_txt} + {ROUND_TRIP_S * 1e3:.0f} ms "
+                f"command round trip",
+                f"- with latency: primitives {p_real:.2f} s, raw {r_real:.2f} s per episode: "
+                f"**{r_real / p_real:.1f}x** (paper, real xArm6: 16.49 s vs 0.51 s = 32x)",
+            ],
+        )
     return result

@@ -24,8 +24,12 @@ def bare_loop(task, steps: int, delta: np.ndarray, reach_fraction: float) -> Non
         mujoco.mj_step(model, data)
 
 
-def run(task_id: str = "metaworld-drawer-close", repeats: int = 30, success_check_every: int = 50,
-        write: bool = True) -> dict:
+def run(
+    task_id: str = "metaworld-drawer-close",
+    repeats: int = 30,
+    success_check_every: int = 50,
+    write: bool = True,
+) -> dict:
     env = raps.make(task_id, obs="state", success_check_every=success_check_every)
     u = env.unwrapped
     reach_fraction = u.arm.config.reach_fraction
@@ -42,12 +46,19 @@ def run(task_id: str = "metaworld-drawer-close", repeats: int = 30, success_chec
     ratio = median(env_times) / median(bare_times)
     per_step_env = median(env_times) / (2 * steps) * 1e6
     per_step_bare = median(bare_times) / (2 * steps) * 1e6
-    result = {"ratio": ratio, "env_us_per_low_level_step": per_step_env, "bare_us_per_low_level_step": per_step_bare}
+    result = {
+        "ratio": ratio,
+        "env_us_per_low_level_step": per_step_env,
+        "bare_us_per_low_level_step": per_step_bare,
+    }
     if write:
         append_report(
             f"Primitive overhead ({task_id}, success probe every {success_check_every} steps)",
             f"raps bench overhead --task {task_id} --success-check-every {success_check_every}",
-            [f"- primitive env.step (state obs): {per_step_env:.1f} us per low-level step",
-             f"- bare mocap + mj_step loop: {per_step_bare:.1f} us per low-level step",
-             f"- ratio (median of {repeats} paired runs): **{ratio:.3f}** (target <= 1.25)"])
+            [
+                f"- primitive env.step (state obs): {per_step_env:.1f} us per low-level step",
+                f"- bare mocap + mj_step loop: {per_step_bare:.1f} us per low-level step",
+                f"- ratio (median of {repeats} paired runs): **{ratio:.3f}** (target <= 1.25)",
+            ],
+        )
     return result

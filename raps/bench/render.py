@@ -22,7 +22,9 @@ def _fps(render, data, seconds: float) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def run(task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float = 3.0, write: bool = True) -> dict:
+def run(
+    task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float = 3.0, write: bool = True
+) -> dict:
     env = raps.make(task_id, obs="state")
     task = env.unwrapped.task
     camera = task.defaults.camera
@@ -32,8 +34,12 @@ def run(task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float 
     baseline = mujoco.Renderer(baseline_model, size, size)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (camera.lookat, camera.distance, camera.azimuth,
-                                                                camera.elevation)
+    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (
+        camera.lookat,
+        camera.distance,
+        camera.azimuth,
+        camera.elevation,
+    )
 
     def render_default(data):
         baseline.update_scene(data, camera=cam)
@@ -46,14 +52,18 @@ def run(task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float 
     default_fps = 0.5 * (default_fps + _fps(render_default, task.data, seconds))  # bracket the fast run
     speedup = fast_fps / default_fps
     if write:
-        append_report(f"Rendering {size}x{size} ({task_id})", f"raps bench render --task {task_id}",
-                      [f"- MuJoCo Renderer, model defaults ({baseline_model.vis.global_.offwidth}x"
-                       f"{baseline_model.vis.global_.offheight} buffer, {baseline_model.vis.quality.offsamples}x MSAA, "
-                       f"{baseline_model.vis.quality.shadowsize} shadow map): "
-                       f"{default_fps:.1f} frames/s",
-                       f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections): {fast_fps:.1f} frames/s",
-                       f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)"])
+        vis = baseline_model.vis
+        append_report(
+            f"Rendering {size}x{size} ({task_id})",
+            f"raps bench render --task {task_id}",
+            [
+                f"- MuJoCo Renderer, model defaults ({vis.global_.offwidth}x{vis.global_.offheight} buffer, "
+                f"{vis.quality.offsamples}x MSAA, {vis.quality.shadowsize} shadow map): "
+                f"{default_fps:.1f} frames/s",
+                f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections): {fast_fps:.1f} frames/s",
+                f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)",
+            ],
+        )
     baseline.close()
     fast.close()
     return {"default_fps": default_fps, "fast_fps": fast_fps, "speedup": speedup}
-

@@ -23,8 +23,9 @@ def _measure(task_id: str, tol: float | None, plan) -> tuple[float, float, float
     return float(np.mean(steps)), float(np.mean(errors)) * 1e3, float(np.percentile(errors, 95)) * 1e3
 
 
-def run(task_id: str = "metaworld-reach", episodes: int = 10, tolerances=(0.01, 0.005, 0.002),
-        write: bool = True) -> dict:
+def run(
+    task_id: str = "metaworld-reach", episodes: int = 10, tolerances=(0.01, 0.005, 0.002), write: bool = True
+) -> dict:
     env = raps.make(task_id, obs="state")
     specs = {s.name: s for s in env.unwrapped.primitives}
     rng = np.random.default_rng(0)
@@ -39,12 +40,17 @@ def run(task_id: str = "metaworld-reach", episodes: int = 10, tolerances=(0.01, 
     for tol in tolerances:
         rows[tol] = _measure(task_id, tol, plan)
     base_steps = rows[None][0]
-    lines = ["| stop_tolerance | mean low-level steps | steps vs fixed | mean final error (mm) | p95 error (mm) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| stop_tolerance | mean low-level steps | steps vs fixed | mean final error (mm) | p95 error (mm) |",
+        "|---|---|---|---|---|",
+    ]
     for tol, (steps, err, p95) in rows.items():
         label = "None (fixed 300)" if tol is None else f"{tol * 1e3:g} mm"
         lines.append(f"| {label} | {steps:.0f} | {steps / base_steps:.2f} | {err:.2f} | {p95:.2f} |")
     if write:
-        append_report(f"stop_tolerance vs fixed horizon ({task_id}, {episodes}x5 random moves)",
-                      f"raps bench stop-tolerance --task {task_id}", lines)
+        append_report(
+            f"stop_tolerance vs fixed horizon ({task_id}, {episodes}x5 random moves)",
+            f"raps bench stop-tolerance --task {task_id}",
+            lines,
+        )
     return {str(k): v for k, v in rows.items()}

@@ -2,7 +2,23 @@
 
 from raps.primitives.codec import ActionCodec
 from raps.primitives.executor import Outcome, execute
-from raps.primitives.library import PRIMITIVE_NAMES, SHARED_PRIMITIVES, ArgKind, Phase, PrimitiveSpec, build_specs
+from raps.primitives.library import (
+    PRIMITIVE_NAMES,
+    SHARED_PRIMITIVES,
+    ArgKind,
+    Phase,
+    PrimitiveSpec,
+    build_specs,
+)
 
-__all__ = ["ActionCodec", "ArgKind", "Outcome", "PRIMITIVE_NAMES", "Phase", "PrimitiveSpec", "SHARED_PRIMITIVES",
-           "build_specs", "execute"]
+__all__ = [
+    "ActionCodec",
+    "ArgKind",
+    "Outcome",
+    "PRIMITIVE_NAMES",
+    "Phase",
+    "PrimitiveSpec",
+    "SHARED_PRIMITIVES",
+    "build_specs",
+    "execute",
+]

@@ -55,7 +55,9 @@ class ActionCodec:
         if a.shape != (self.size,):
             raise ValueError(f"action has shape {a.shape}, expected ({self.size},)")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf at indices {np.flatnonzero(~np.isfinite(a)).tolist()}")
+            raise ValueError(
+                f"action contains NaN or inf at indices {np.flatnonzero(~np.isfinite(a)).tolist()}"
+            )
         return np.clip(a, -1.0, 1.0)
 
     def decode(self, action) -> tuple[str, np.ndarray]:

@@ -33,9 +33,16 @@ def split_steps(total: int, weights: list[float]) -> list[int]:
     return [max(1, int(c)) for c in counts]
 
 
-def execute(arm: Arm, spec: PrimitiveSpec, args: np.ndarray, *, success_probe: Callable[[], bool],
-            probe_every: int = 50, stop_tolerance: float | None = None,
-            on_step: Callable[[int], None] | None = None) -> Outcome:
+def execute(
+    arm: Arm,
+    spec: PrimitiveSpec,
+    args: np.ndarray,
+    *,
+    success_probe: Callable[[], bool],
+    probe_every: int = 50,
+    stop_tolerance: float | None = None,
+    on_step: Callable[[int], None] | None = None,
+) -> Outcome:
     """Execute `spec(args)` on `arm`. `success_probe` is called every `probe_every` steps and after the
     last one until it first returns True. `on_step(k)` (if given) runs after every low-level step."""
     phases = spec.phases(args)
@@ -43,7 +50,9 @@ def execute(arm: Arm, spec: PrimitiveSpec, args: np.ndarray, *, success_probe: C
     executed, success, pos_err = 0, False, 0.0
     for phase, budget in zip(phases, budgets):
         start = arm.ee_pos()
-        goal = np.minimum(np.maximum(start + np.asarray(phase.delta_pos), arm.workspace_low), arm.workspace_high)
+        goal = np.minimum(
+            np.maximum(start + np.asarray(phase.delta_pos), arm.workspace_low), arm.workspace_high
+        )
         quat = target_quat(phase.rotation, arm.ee_quat())
         grip = arm.gripper_cmd if phase.gripper is None else phase.gripper
         arm.start_phase(goal - start, quat, grip, budget)

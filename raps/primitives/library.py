@@ -94,7 +94,10 @@ def _angled_forward_grasp(a):
 
 def _top_z_grasp(a):
     z, d = a
-    return [Phase(delta_pos=(0.0, 0.0, -float(z)), weight=0.6), Phase(gripper=float(d), weight=0.4, gripper_only=True)]
+    return [
+        Phase(delta_pos=(0.0, 0.0, -float(z)), weight=0.6),
+        Phase(gripper=float(d), weight=0.4, gripper_only=True),
+    ]
 
 
 def _top_grasp(a):
@@ -106,28 +109,34 @@ def _top_grasp(a):
     ]
 
 
-D, O, A, G = ArgKind.DISTANCE, ArgKind.OFFSET, ArgKind.ANGLE, ArgKind.GRIP
+DIST, OFFS, ANG, GRIP = ArgKind.DISTANCE, ArgKind.OFFSET, ArgKind.ANGLE, ArgKind.GRIP
 
 #: name -> (arg names, arg kinds, description). Order here is the canonical primitive order.
 PRIMITIVE_ARGS: dict[str, tuple[tuple[str, ...], tuple[ArgKind, ...], str]] = {
-    "grasp": (("d",), (G,), "close the gripper with command +d"),
-    "release": (("d",), (G,), "open the gripper with command -d"),
-    "lift": (("z",), (D,), "move the end effector up (+z) by z"),
-    "drop": (("z",), (D,), "move the end effector down (-z) by z"),
-    "push": (("y",), (D,), "move the end effector along +y by y"),
-    "pull": (("y",), (D,), "move the end effector along -y by y"),
-    "shift_right": (("x",), (D,), "move the end effector along +x by x"),
-    "shift_left": (("x",), (D,), "move the end effector along -x by x"),
-    "move_delta_ee_pose": (("x", "y", "z"), (O, O, O), "move the end effector by (x, y, z)"),
-    "x_twist": (("theta",), (A,), "turn the hand about its own x axis by theta"),
-    "y_twist": (("theta",), (A,), "turn the hand about its own y axis by theta"),
-    "angled_forward_grasp": (("theta", "x", "y", "d"), (A, O, O, G),
-                             "x-twist by theta, move x, then y, then close with d"),
-    "top_z_grasp": (("z", "d"), (D, G), "descend by z, then close with d"),
-    "top_grasp": (("x", "y", "z", "d"), (O, O, D, G), "move (x, y), descend by z, then close with d"),
+    "grasp": (("d",), (GRIP,), "close the gripper with command +d"),
+    "release": (("d",), (GRIP,), "open the gripper with command -d"),
+    "lift": (("z",), (DIST,), "move the end effector up (+z) by z"),
+    "drop": (("z",), (DIST,), "move the end effector down (-z) by z"),
+    "push": (("y",), (DIST,), "move the end effector along +y by y"),
+    "pull": (("y",), (DIST,), "move the end effector along -y by y"),
+    "shift_right": (("x",), (DIST,), "move the end effector along +x by x"),
+    "shift_left": (("x",), (DIST,), "move the end effector along -x by x"),
+    "move_delta_ee_pose": (("x", "y", "z"), (OFFS, OFFS, OFFS), "move the end effector by (x, y, z)"),
+    "x_twist": (("theta",), (ANG,), "turn the hand about its own x axis by theta"),
+    "y_twist": (("theta",), (ANG,), "turn the hand about its own y axis by theta"),
+    "angled_forward_grasp": (
+        ("theta", "x", "y", "d"),
+        (ANG, OFFS, OFFS, GRIP),
+        "x-twist by theta, move x, then y, then close with d",
+    ),
+    "top_z_grasp": (("z", "d"), (DIST, GRIP), "descend by z, then close with d"),
+    "top_grasp": (("x", "y", "z", "d"), (OFFS, OFFS, DIST, GRIP), "move (x, y), descend z, close with d"),
 }
-SIX_DOF_DUMMY = (("x", "y", "z", "roll", "pitch", "yaw"), (O, O, O, A, A, A),
-                 "move the end effector by (x, y, z) and turn it by world roll-pitch-yaw")
+SIX_DOF_DUMMY = (
+    ("x", "y", "z", "roll", "pitch", "yaw"),
+    (OFFS, OFFS, OFFS, ANG, ANG, ANG),
+    "move the end effector by (x, y, z) and turn it by world roll-pitch-yaw",
+)
 
 _PLANNERS = {
     "grasp": lambda a: _grip(+a[0]),
@@ -158,8 +167,9 @@ def arg_bounds(kind: ArgKind, move_range: float) -> tuple[float, float]:
     }[kind]
 
 
-def build_specs(names: list[str] | tuple[str, ...], steps: dict[str, int], move_range: float,
-                dummy: str | None = "3dof") -> list[PrimitiveSpec]:
+def build_specs(
+    names: list[str] | tuple[str, ...], steps: dict[str, int], move_range: float, dummy: str | None = "3dof"
+) -> list[PrimitiveSpec]:
     """Specs for `names` (kept in canonical order) with one suite's step budgets and move range.
 
     `dummy`: "3dof" (position deltas, the paper's default), "6dof" (adds world roll-pitch-yaw), or
@@ -181,8 +191,11 @@ def build_specs(names: list[str] | tuple[str, ...], steps: dict[str, int], move_
         if name == "move_delta_ee_pose" and dummy == "6dof":
             arg_names, kinds, desc = SIX_DOF_DUMMY
         bounds = np.array([arg_bounds(k, move_range) for k in kinds], dtype=np.float64)
-        specs.append(PrimitiveSpec(name, arg_names, kinds, bounds[:, 0].copy(), bounds[:, 1].copy(),
-                                   int(steps[name]), desc))
+        specs.append(
+            PrimitiveSpec(
+                name, arg_names, kinds, bounds[:, 0].copy(), bounds[:, 1].copy(), int(steps[name]), desc
+            )
+        )
     return specs
 
 

@@ -23,14 +23,35 @@ from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.render import CameraSpec
 from raps.suites.base import SuiteDefaults, Task
 
-PRIMITIVES = ("grasp", "release", "lift", "drop", "push", "pull", "shift_right", "shift_left",
-              "move_delta_ee_pose", "top_grasp")
+PRIMITIVES = (
+    "grasp",
+    "release",
+    "lift",
+    "drop",
+    "push",
+    "pull",
+    "shift_right",
+    "shift_left",
+    "move_delta_ee_pose",
+    "top_grasp",
+)
 
 #: Low-level steps (one mocap update + one 2.5 ms `mj_step` each): the original code's Metaworld numbers.
 LOW_LEVEL_STEPS = {
-    "grasp": 300, "release": 200, "lift": 300, "drop": 300, "push": 300, "pull": 300,
-    "shift_right": 300, "shift_left": 300, "move_delta_ee_pose": 300,
-    "x_twist": 300, "y_twist": 300, "angled_forward_grasp": 1100, "top_z_grasp": 250, "top_grasp": 1500,
+    "grasp": 300,
+    "release": 200,
+    "lift": 300,
+    "drop": 300,
+    "push": 300,
+    "pull": 300,
+    "shift_right": 300,
+    "shift_left": 300,
+    "move_delta_ee_pose": 300,
+    "x_twist": 300,
+    "y_twist": 300,
+    "angled_forward_grasp": 1100,
+    "top_z_grasp": 250,
+    "top_grasp": 1500,
 }
 
 #: A view from the front-right corner, above the table, that keeps the whole arm, the objects and the
@@ -38,8 +59,14 @@ LOW_LEVEL_STEPS = {
 #: the arm).
 CAMERA = CameraSpec(lookat=(0.0, 0.65, 0.12), distance=1.35, azimuth=140.0, elevation=-30.0)
 
-DEFAULTS = SuiteDefaults(primitive_set=PRIMITIVES, low_level_steps=LOW_LEVEL_STEPS, move_range=0.3,
-                         horizon=5, raw_horizon=500, camera=CAMERA)
+DEFAULTS = SuiteDefaults(
+    primitive_set=PRIMITIVES,
+    low_level_steps=LOW_LEVEL_STEPS,
+    move_range=0.3,
+    horizon=5,
+    raw_horizon=500,
+    camera=CAMERA,
+)
 
 
 @cache
@@ -57,10 +84,16 @@ def sawyer_arm_config(env) -> MocapArmConfig:
     """The mocap-arm adapter data for Meta-World's Sawyer (finger pads measure the opening like
     Meta-World's own observation does; its two finger actuators take (+c, -c))."""
     return MocapArmConfig(
-        mocap_body="mocap", hand_body="hand", ee_sites=("rightEndEffector", "leftEndEffector"),
-        gripper_actuators=(0, 1), gripper_open_ctrl=(-1.0, 1.0), gripper_closed_ctrl=(1.0, -1.0),
-        finger_bodies=("rightpad", "leftpad"), finger_open_distance=0.1,
-        mocap_low=tuple(env.mocap_low), mocap_high=tuple(env.mocap_high),
+        mocap_body="mocap",
+        hand_body="hand",
+        ee_sites=("rightEndEffector", "leftEndEffector"),
+        gripper_actuators=(0, 1),
+        gripper_open_ctrl=(-1.0, 1.0),
+        gripper_closed_ctrl=(1.0, -1.0),
+        finger_bodies=("rightpad", "leftpad"),
+        finger_open_distance=0.1,
+        mocap_low=tuple(env.mocap_low),
+        mocap_high=tuple(env.mocap_high),
     )
 
 

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Set up a virtual environment with raps-rl and its test tools on a fresh Debian/Ubuntu machine.
+# System packages: EGL + Mesa for headless MuJoCo rendering, ffmpeg-capable video writing comes from
+# imageio-ffmpeg (a wheel), so nothing else is needed.
+set -euo pipefail
+VENV=${1:-.venv}
+
+if ! ldconfig -p 2>/dev/null | grep -q libEGL.so; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1 libgles2 libosmesa6 >/dev/null
+  else
+    echo "setup: libEGL is missing; install it (Debian/Ubuntu: sudo apt-get install libegl1 libgl1)" >&2
+    exit 1
+  fi
+fi
+
+python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+# On CPU machines install the CPU build of torch first; the [rl] extra's range then keeps it.
+if ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
+  "$VENV/bin/python" -m pip install -q "torch==2.13.0" || echo "setup: torch not installed (only needed for [rl])" >&2
+fi
+"$VENV/bin/python" -m pip install -q -e ".[dev]"
