@@ -169,7 +169,12 @@ class RapsEnv(gym.Env):
         success = self.task.raw_step(np.clip(a, space.low, space.high))
         if self.render_mode == "rgb_array_list" and (self._t + 1) % self.record_every == 0:
             self._record()
-        info = {"primitive": "raw", "primitive_index": -1, "low_level_steps": 1, "success": success}
+        info = {
+            "primitive": "raw",
+            "primitive_index": -1,
+            "low_level_steps": self.task.raw_low_level_steps,
+            "success": success,
+        }
         return self._finish(success, info)
 
     def _finish(self, success: bool, info: dict):

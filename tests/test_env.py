@@ -141,3 +141,9 @@ def test_low_level_frames_recorded():
     assert not np.array_equal(frames[0], frames[-1])
     single = raps.make(TASK, obs="state", render_mode="rgb_array", render_size=32)
     assert single.render().shape == (32, 32, 3)
+
+
+def test_raw_reports_simulator_steps():
+    env = raps.make(TASK, control="raw", obs="state")
+    _, _, _, _, info = env.step(np.zeros(4, np.float32))
+    assert info["low_level_steps"] == 5 and info["primitive"] == "raw"

@@ -44,6 +44,8 @@ class Task:
     state_space: spaces.Box
     #: Subtask names for multi-task envs (empty for single-task).
     subtasks: tuple[str, ...] = ()
+    #: Simulator steps one native (raw) action runs (its frame skip).
+    raw_low_level_steps: int = 1
 
     def reset(self) -> None:
         """Put the simulation in the task's initial state (deterministic for a given task seed)."""

@@ -112,6 +112,7 @@ class MetaworldTask(Task):
         self.arm = MocapArm(self.model, self.data, sawyer_arm_config(self.env))
         self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (39,), np.float32)
+        self.raw_low_level_steps = int(self.env.frame_skip)
         self._state: np.ndarray | None = None
         self._probe_action = np.zeros(4)
 
