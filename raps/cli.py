@@ -36,6 +36,24 @@ def _bench(args) -> int:
     return 0
 
 
+def _train(argv: list[str]) -> int:
+    import tyro
+
+    from raps.train import TrainConfig, train
+
+    train(tyro.cli(TrainConfig, args=argv, prog="raps train"))
+    return 0
+
+
+def _eval(argv: list[str]) -> int:
+    import tyro
+
+    from raps.evaluate import EvalConfig, evaluate_run
+
+    evaluate_run(tyro.cli(EvalConfig, args=argv, prog="raps eval"))
+    return 0
+
+
 def _tasks(args) -> int:
     import raps
 
@@ -48,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="raps", description="Robot RL over parameterized action primitives."
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("train", help="train dreamer / sac / ppo on a task (raps train --help)", add_help=False)
+    sub.add_parser("eval", help="evaluate a run's latest checkpoint (raps eval --help)", add_help=False)
     demo = sub.add_parser("demo", help="scripted primitive solutions of six Meta-World tasks: videos + plots")
     demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
     demo.add_argument("--seeds", type=_positive, default=5, help="seeds per task for the success table")
@@ -80,9 +100,15 @@ def _positive(text: str) -> int:
     return value
 
 
+TYRO_COMMANDS = {"train": _train, "eval": _eval}
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
     try:
+        if argv and argv[0] in TYRO_COMMANDS:
+            return TYRO_COMMANDS[argv[0]](argv[1:])
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except ValueError as e:
         print(f"raps: error: {e}", file=sys.stderr)

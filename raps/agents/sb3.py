@@ -1,0 +1,108 @@
+"""SAC and PPO through Stable-Baselines3 on the flat primitive Box (or raw actions).
+
+Defaults follow the paper's Tables 3 and 4. Pixel observations go through the RAD/CURL-style encoder
+(4 conv layers of 32 3x3 filters, the first with stride 2, a 50-D linear projection, LayerNorm, tanh),
+without augmentation, on 4 stacked frames; state observations use SB3's MLP.
+
+One deviation, forced by SB3: it uses one learning rate for actor, critic and the entropy
+temperature, so alpha learns at 2e-4 instead of the paper's 1e-4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+
+@dataclass
+class SACConfig:
+    learning_rate: float = 2e-4
+    """Actor, critic, encoder (and, in SB3, entropy temperature) learning rate."""
+    batch_size: int = 512
+    buffer_size: int = 1_000_000
+    learning_starts: int = 2500
+    """Random warm-up steps before the first update."""
+    tau: float = 0.01
+    """Polyak averaging constant of the target critic."""
+    target_update_interval: int = 2
+    train_freq: int = 1
+    gradient_steps: int = 1
+    net_arch: tuple[int, ...] = (256, 256)
+    gamma: float | None = None
+    """Discount; None = 1 - 1/H over primitives (the paper), 0.99 for raw actions."""
+
+
+@dataclass
+class PPOConfig:
+    learning_rate: float = 3e-4
+    n_envs: int = 12
+    n_steps: int = 50
+    """Steps per env per rollout (a multiple of the primitive horizon keeps rollouts episode-aligned)."""
+    n_minibatches: int = 10
+    n_epochs: int = 4
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    gae_lambda: float = 0.95
+    net_arch: tuple[int, ...] = (256, 256)
+    gamma: float | None = None
+    """Discount; None = 1 - 1/H over primitives, 0.99 for raw actions."""
+
+
+class PixelEncoder(BaseFeaturesExtractor):
+    """The RAD/CURL pixel encoder as an SB3 features extractor (channels-first uint8 input)."""
+
+    def __init__(self, observation_space: gym.spaces.Box, features_dim: int = 50, filters: int = 32):
+        super().__init__(observation_space, features_dim)
+        channels = observation_space.shape[0]
+        layers: list[nn.Module] = [nn.Conv2d(channels, filters, 3, stride=2), nn.ReLU()]
+        for _ in range(3):
+            layers += [nn.Conv2d(filters, filters, 3, stride=1), nn.ReLU()]
+        self.convs = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            n_flat = self.convs(torch.zeros(1, *observation_space.shape)).shape[1]
+        self.head = nn.Sequential(nn.Linear(n_flat, features_dim), nn.LayerNorm(features_dim), nn.Tanh())
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        # SB3 already scales uint8 images to [0, 1] for image spaces.
+        return self.head(self.convs(observations))
+
+
+def policy_kwargs(obs: str, net_arch: tuple[int, ...], shared_encoder: bool) -> dict:
+    kwargs: dict = {"net_arch": list(net_arch)}
+    if obs == "pixels":
+        kwargs["features_extractor_class"] = PixelEncoder
+        kwargs["features_extractor_kwargs"] = {"features_dim": 50}
+        kwargs["share_features_extractor"] = shared_encoder
+        kwargs["normalize_images"] = True
+    return kwargs
+
+
+def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
+    from stable_baselines3 import SAC
+
+    return SAC("CnnPolicy" if obs == "pixels" else "MlpPolicy", env, learning_rate=cfg.learning_rate,
+               buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, batch_size=cfg.batch_size,
+               tau=cfg.tau, gamma=gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+               target_update_interval=cfg.target_update_interval,
+               policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+               optimize_memory_usage=False, seed=seed, device=device, verbose=0)
+
+
+def make_ppo(cfg: PPOConfig, env, obs: str, gamma: float, seed: int, device: str):
+    from stable_baselines3 import PPO
+
+    rollout = cfg.n_steps * env.num_envs
+    if rollout % cfg.n_minibatches:
+        raise ValueError(f"n_steps * n_envs = {rollout} must be divisible by n_minibatches = {cfg.n_minibatches}")
+    return PPO("CnnPolicy" if obs == "pixels" else "MlpPolicy", env, learning_rate=cfg.learning_rate,
+               n_steps=cfg.n_steps, batch_size=rollout // cfg.n_minibatches, n_epochs=cfg.n_epochs, gamma=gamma,
+               gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef,
+               max_grad_norm=cfg.max_grad_norm,
+               policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+               seed=seed, device=device, verbose=0)

@@ -1,0 +1,246 @@
+"""Training loop glue for the SB3 agents: envs, metrics, checkpoints, evaluation and videos."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
+
+import raps
+from raps.agents.sb3 import make_ppo, make_sac
+from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, rng_state, set_rng_state
+
+
+def make_vec_env(cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, **env_kwargs):
+    """DummyVecEnv of `n_envs` RapsEnvs (+ frame stack for pixels). On 2 cores a subprocess per env
+    costs more than it saves; the sim step itself releases nothing to overlap."""
+
+    def factory(i: int):
+        def make():
+            return raps.make(cfg.task, control=cfg.control, obs=cfg.obs, image_size=derived.image_size,
+                             horizon=cfg.horizon, seed=seed, **env_kwargs)
+
+        return make
+
+    venv = DummyVecEnv([factory(i) for i in range(n_envs)])
+    if cfg.obs == "pixels" and cfg.frame_stack > 1:
+        venv = VecFrameStack(venv, cfg.frame_stack)
+    return venv
+
+
+def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
+    """Deterministic-policy episodes on `venv` (one env). Returns return/success stats and usage."""
+    returns, successes, usage, unique = [], [], Counter(), []
+    for _ in range(episodes):
+        obs = venv.reset()
+        done, ret, success, used = False, 0.0, False, []
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, dones, infos = venv.step(action)
+            ret += float(reward[0])
+            success = success or bool(infos[0]["success"])
+            used.append(infos[0]["primitive"])
+            done = bool(dones[0])
+            if frames is not None:
+                frames += _base_env(venv).render()
+        returns.append(ret)
+        successes.append(success)
+        usage.update(used)
+        unique.append(len(set(used)))
+    return {"return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
+            "success": float(np.mean(successes)), "usage": dict(usage), "unique_per_episode": float(np.mean(unique)),
+            "episodes": episodes}
+
+
+def _base_env(venv):
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    return venv.envs[0].unwrapped
+
+
+class RunCallback(BaseCallback):
+    """Counts low-level steps and primitive usage, writes metrics rows, evaluates and checkpoints at
+    episode/rollout boundaries (between updates, so that resume is exact)."""
+
+    def __init__(self, cfg: TrainConfig, derived: Derived, run: Path, metrics: MetricsLog, eval_venv,
+                 counters: dict | None):
+        super().__init__()
+        self.cfg, self.derived, self.run, self.metrics, self.eval_venv = cfg, derived, run, metrics, eval_venv
+        c = counters or {}
+        self.low_level_steps = c.get("low_level_steps", 0)
+        self.usage = Counter(c.get("usage", {}))
+        self.wall_offset = c.get("wall_time", 0.0)
+        self.last_eval = c.get("last_eval", {"return_mean": "", "success": ""})
+        self.episodes = c.get("episodes", 0)
+        self.window: list[tuple[float, bool]] = []
+        self._ep_return = np.zeros(derived.n_envs)
+        self._ep_success = np.zeros(derived.n_envs, dtype=bool)
+        self._t0 = time.perf_counter()
+        self.bar = None
+        self.start_step = -1
+        self.done_step = c.get("step", -1)
+
+    def elapsed(self) -> float:
+        return self.wall_offset + time.perf_counter() - self._t0
+
+    def _round(self, every: int) -> int:
+        q = self.derived.quantum
+        return max(q, -(-every // q) * q)
+
+    def _on_training_start(self) -> None:
+        self.start_step = self.model.num_timesteps
+        if self.cfg.progress:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=self.cfg.total_steps, initial=self.model.num_timesteps, unit="step",
+                            desc=f"{self.cfg.algo} {self.cfg.task}")
+
+    def _on_step(self) -> bool:
+        infos, rewards, dones = self.locals["infos"], self.locals["rewards"], self.locals["dones"]
+        for i, info in enumerate(infos):
+            self.low_level_steps += int(info["low_level_steps"])
+            self.usage[info["primitive"]] += 1
+            self._ep_return[i] += float(rewards[i])
+            self._ep_success[i] |= bool(info["success"])
+            if dones[i]:
+                self.window.append((self._ep_return[i], bool(self._ep_success[i])))
+                self.episodes += 1
+                self._ep_return[i], self._ep_success[i] = 0.0, False
+        if self.bar is not None:
+            self.bar.update(len(infos))
+            if self.window:
+                self.bar.set_postfix(success=f"{np.mean([s for _, s in self.window[-20:]]):.2f}")
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # Called after the previous update: the state here is what a resumed run starts from.
+        self.boundary(self.model.num_timesteps)
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def boundary(self, step: int, final: bool = False) -> None:
+        # A resumed run starts at its checkpoint's boundary, which was already handled before saving.
+        if step == 0 or step % self.derived.quantum or (step == self.start_step and not final):
+            return
+        if final and step == self.done_step:
+            return
+        evaluated = False
+        if final or step % self._round(self.cfg.eval_every) == 0:
+            self.last_eval = evaluate(self.model, self.eval_venv, self.cfg.eval_episodes)
+            evaluated = True
+        if final or step % self._round(self.cfg.log_every) == 0 or evaluated:
+            self.write_row(step, evaluated)
+        if final or step % self._round(self.cfg.checkpoint_every) == 0:
+            self.checkpoint(step)
+        self.done_step = step
+
+    def write_row(self, step: int, evaluated: bool) -> None:
+        train_ret = float(np.mean([r for r, _ in self.window])) if self.window else ""
+        train_succ = float(np.mean([s for _, s in self.window])) if self.window else ""
+        updates = int(getattr(self.model, "_n_updates", 0))
+        row = {"env_steps": step, "low_level_steps": self.low_level_steps, "updates": updates,
+               "wall_time": round(self.elapsed(), 3), "episodes": self.episodes, "train_return": train_ret,
+               "train_success": train_succ,
+               "eval_return": self.last_eval["return_mean"] if evaluated else "",
+               "eval_success": self.last_eval["success"] if evaluated else ""}
+        for name in self.usage_names():
+            row[f"usage_{name}"] = self.usage.get(name, 0)
+        self.metrics.append(row)
+        log = self.model.logger
+        for key in ("train_return", "train_success", "eval_return", "eval_success"):
+            if row[key] != "":
+                log.record(f"charts/{key}", row[key])
+        log.record("charts/low_level_steps", self.low_level_steps)
+        log.record("charts/steps_per_second", step / max(self.elapsed(), 1e-9))
+        log.dump(step)
+        self.window = []
+
+    def usage_names(self) -> list[str]:
+        return [c.removeprefix("usage_") for c in self.metrics.usage_columns]
+
+    def counters(self, step: int) -> dict:
+        return {"step": step, "low_level_steps": self.low_level_steps, "usage": dict(self.usage),
+                "wall_time": self.elapsed(), "last_eval": self.last_eval, "episodes": self.episodes}
+
+    def checkpoint(self, step: int) -> None:
+        path = self.run / "checkpoints" / f"step_{step}"
+        path.mkdir(parents=True, exist_ok=True)
+        self.model.save(path / "model.zip")
+        if hasattr(self.model, "replay_buffer") and self.model.replay_buffer is not None:
+            self.model.save_replay_buffer(path / "replay_buffer.pkl")
+        with open(path / "rng.pkl", "wb") as f:
+            pickle.dump(rng_state(self.model.action_space), f)
+        (path / "counters.json").write_text(json.dumps(self.counters(step)))
+
+
+def _build(cfg: TrainConfig, derived: Derived, venv):
+    if cfg.algo == "sac":
+        return make_sac(cfg.sac, venv, cfg.obs, derived.gamma, cfg.seed, derived.device)
+    return make_ppo(cfg.ppo, venv, cfg.obs, derived.gamma, cfg.seed, derived.device)
+
+
+def algo_class(algo: str):
+    from stable_baselines3 import PPO, SAC
+
+    return {"sac": SAC, "ppo": PPO}[algo]
+
+
+def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    venv = make_vec_env(cfg, derived, derived.n_envs, cfg.seed)
+    eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
+    names = [p.name for p in _base_env(venv).primitives] or ["raw"]
+    metrics = MetricsLog(run / "metrics.csv", names)
+    ckpt = latest_checkpoint(run) if cfg.resume else None
+    counters = None
+    if ckpt is not None:
+        model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device)
+        if (ckpt / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        counters = json.loads((ckpt / "counters.json").read_text())
+        with open(ckpt / "rng.pkl", "rb") as f:
+            set_rng_state(pickle.load(f), model.action_space)
+        metrics.start(keep_rows_upto=counters["step"])
+        print(f"resuming {run} from {ckpt.name}")
+    else:
+        if cfg.resume:
+            print(f"no complete checkpoint in {run}: starting from scratch")
+        model = _build(cfg, derived, venv)
+        metrics.start(keep_rows_upto=None)
+    model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
+    callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
+    # Whole episodes (and PPO rollouts) only, so that the last checkpoint is an exact resume point.
+    total = -(-cfg.total_steps // derived.quantum) * derived.quantum
+    remaining = total - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callback, reset_num_timesteps=False, log_interval=10**9)
+    callback.boundary(model.num_timesteps, final=True)
+    if cfg.video:
+        write_video(model, cfg, derived, run, model.num_timesteps)
+    venv.close()
+    eval_venv.close()
+
+
+def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
+    import imageio.v2 as imageio
+
+    video_venv = make_vec_env(cfg, derived, 1, cfg.seed, render_mode="rgb_array_list", render_size=256,
+                              record_every=10 if cfg.control == "primitives" else 1)
+    frames: list = []
+    stats = evaluate(model, video_venv, 1, frames=frames)
+    video_venv.close()
+    (run / "videos").mkdir(exist_ok=True)
+    path = run / "videos" / f"eval_step_{step}.mp4"
+    imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
+    print(f"eval video: {path} (success {stats['success']:.0f})")
+    return path

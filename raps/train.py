@@ -1,0 +1,246 @@
+"""`raps train`: one command trains SAC / PPO (Stable-Baselines3) or Dreamer on any registered task.
+
+A run directory holds `config.json` (the config as given plus the values derived from it),
+TensorBoard events (`tb/`), `metrics.csv`, checkpoints (`checkpoints/step_<n>/`: model with its
+optimizers, replay buffer, RNG states, counters) and eval videos (`videos/`). An existing run directory
+is never touched without `--resume` (continue from its last checkpoint) or `--force` (move the old one
+aside to `<dir>.old-<time>`, then start over).
+
+Resume is exact on CPU: checkpoints are taken between updates at episode (and rollout) boundaries,
+and every generator the learner draws from (torch, SB3's use of NumPy's global generator, the action
+space's warm-up sampler) is saved and restored, so an interrupted and resumed run writes the same
+metrics and weights as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import random
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from raps.agents.sb3 import PPOConfig, SACConfig
+
+ALGOS = ("dreamer", "sac", "ppo")
+
+
+@dataclass
+class TrainConfig:
+    """Train an agent over primitives (or raw actions) on one task."""
+
+    task: str = "metaworld-drawer-close"
+    """Task id, see `raps tasks`."""
+    algo: Literal["dreamer", "sac", "ppo"] = "sac"
+    control: Literal["primitives", "raw"] = "primitives"
+    obs: Literal["pixels", "state"] = "state"
+    total_steps: int = 20_000
+    """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
+    seed: int = 0
+    run_dir: Path | None = None
+    """Default: runs/<task>-<algo>-<control>-<obs>-s<seed>."""
+    resume: bool = False
+    force: bool = False
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    horizon: int | None = None
+    """Episode length; None = the suite's default for the control mode."""
+    image_size: int | None = None
+    """Pixel size; None = 64 (SAC, Dreamer) or 84 (PPO), as in the paper."""
+    frame_stack: int = 4
+    """Stacked frames for SAC/PPO from pixels (state observations are not stacked)."""
+    log_every: int = 500
+    """Steps between metrics.csv rows (rounded up to whole episodes)."""
+    eval_every: int = 2_000
+    eval_episodes: int = 5
+    checkpoint_every: int = 5_000
+    video: bool = True
+    """Write an eval video (mp4) at the end of training."""
+    progress: bool = True
+    sac: SACConfig = field(default_factory=SACConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+
+
+def validate(cfg: TrainConfig) -> None:
+    import raps
+
+    if cfg.algo not in ALGOS:
+        raise ValueError(f"algo={cfg.algo!r} is not allowed; choose one of {list(ALGOS)}")
+    if cfg.control not in ("primitives", "raw"):
+        raise ValueError(f"control={cfg.control!r} is not allowed; choose 'primitives' or 'raw'")
+    if cfg.obs not in ("pixels", "state"):
+        raise ValueError(f"obs={cfg.obs!r} is not allowed; choose 'pixels' or 'state'")
+    if cfg.device not in ("auto", "cpu", "cuda"):
+        raise ValueError(f"device={cfg.device!r} is not allowed; choose 'auto', 'cpu' or 'cuda'")
+    for name in ("total_steps", "log_every", "eval_every", "eval_episodes", "checkpoint_every", "frame_stack"):
+        value = getattr(cfg, name)
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if cfg.resume and cfg.force:
+        raise ValueError("--resume and --force exclude each other")
+    tasks = raps.list_tasks()
+    if cfg.task not in tasks:
+        raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
+    if cfg.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Values that follow from the config (kept apart from it, written beside it)."""
+
+    horizon: int
+    gamma: float
+    image_size: int
+    n_envs: int
+    quantum: int
+    device: str
+
+
+def derive(cfg: TrainConfig) -> Derived:
+    import torch
+
+    import raps
+
+    probe = raps.make(cfg.task, control=cfg.control, obs="state", horizon=cfg.horizon)
+    horizon = probe.unwrapped.horizon
+    probe.close()
+    algo_gamma = {"sac": cfg.sac.gamma, "ppo": cfg.ppo.gamma}.get(cfg.algo)
+    gamma = algo_gamma if algo_gamma is not None else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
+    image = cfg.image_size or (84 if cfg.algo == "ppo" else 64)
+    n_envs = cfg.ppo.n_envs if cfg.algo == "ppo" else 1
+    quantum = horizon * n_envs
+    if cfg.algo == "ppo":
+        quantum = math.lcm(quantum, cfg.ppo.n_steps * n_envs)
+    device = cfg.device if cfg.device != "auto" else ("cuda" if torch.cuda.is_available() else "cpu")
+    return Derived(horizon, float(gamma), int(image), n_envs, quantum, device)
+
+
+def default_run_dir(cfg: TrainConfig) -> Path:
+    return Path("runs") / f"{cfg.task}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}"
+
+
+def prepare_run_dir(cfg: TrainConfig) -> Path:
+    run = Path(cfg.run_dir) if cfg.run_dir is not None else default_run_dir(cfg)
+    if run.exists() and any(run.iterdir()):
+        if cfg.resume:
+            return run
+        if not cfg.force:
+            raise ValueError(f"run directory {run} already exists; pass --resume to continue it or --force to "
+                             f"move it aside and start over")
+        aside = run.with_name(f"{run.name}.old-{time.strftime('%Y%m%d-%H%M%S')}")
+        shutil.move(str(run), str(aside))
+        print(f"moved the existing run to {aside}")
+    elif cfg.resume:
+        raise ValueError(f"--resume: {run} has no run to continue")
+    run.mkdir(parents=True, exist_ok=True)
+    return run
+
+
+def config_to_json(cfg: TrainConfig, derived: Derived) -> dict:
+    def plain(x):
+        if isinstance(x, Path):
+            return str(x)
+        if isinstance(x, tuple):
+            return list(x)
+        return x
+
+    data = {k: plain(v) for k, v in dataclasses.asdict(cfg).items()}
+    data = json.loads(json.dumps(data, default=plain))
+    return {"config": data, "derived": dataclasses.asdict(derived)}
+
+
+def config_from_json(data: dict) -> TrainConfig:
+    c = dict(data["config"])
+    c["sac"] = SACConfig(**{**c["sac"], "net_arch": tuple(c["sac"]["net_arch"])})
+    c["ppo"] = PPOConfig(**{**c["ppo"], "net_arch": tuple(c["ppo"]["net_arch"])})
+    c["run_dir"] = Path(c["run_dir"]) if c.get("run_dir") else None
+    return TrainConfig(**c)
+
+
+class MetricsLog:
+    """metrics.csv: one row per log interval. Columns: env steps, low-level steps, gradient updates,
+    wall-clock, train/eval return and success, cumulative primitive usage counts."""
+
+    def __init__(self, path: Path, primitive_names: list[str]):
+        self.path = path
+        self.usage_columns = [f"usage_{n}" for n in primitive_names]
+        self.columns = ["env_steps", "low_level_steps", "updates", "wall_time", "episodes", "train_return",
+                        "train_success", "eval_return", "eval_success"] + self.usage_columns
+
+    def start(self, keep_rows_upto: int | None) -> None:
+        """New file, or (resume) keep the rows up to the checkpoint and save the rest aside."""
+        if keep_rows_upto is None or not self.path.exists():
+            with open(self.path, "w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
+            return
+        with open(self.path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        keep = [r for r in rows if int(r["env_steps"]) <= keep_rows_upto]
+        if len(keep) < len(rows):
+            shutil.copy(self.path, self.path.with_name(f"metrics.before-resume-{int(time.time())}.csv"))
+        with open(self.path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self.columns)
+            writer.writeheader()
+            writer.writerows(keep)
+
+    def append(self, row: dict) -> None:
+        with open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.columns).writerow({k: row.get(k, "") for k in self.columns})
+
+
+def rng_state(action_space) -> dict:
+    import torch
+
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+            "action_space": action_space.np_random.bit_generator.state}
+
+
+def set_rng_state(state: dict, action_space) -> None:
+    import torch
+
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+    action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def latest_checkpoint(run: Path) -> Path | None:
+    ckpts = sorted((run / "checkpoints").glob("step_*"), key=lambda p: int(p.name.split("_")[1]))
+    complete = [c for c in ckpts if (c / "counters.json").exists()]  # written last: a complete checkpoint
+    return complete[-1] if complete else None
+
+
+def train(cfg: TrainConfig) -> Path:
+    """Run (or resume) training; returns the run directory."""
+    validate(cfg)
+    if cfg.resume:
+        run = prepare_run_dir(cfg)
+        saved = json.loads((run / "config.json").read_text())
+        resumed = config_from_json(saved)
+        # The saved run defines the experiment; only the length may grow on resume.
+        cfg = dataclasses.replace(resumed, resume=True, total_steps=max(cfg.total_steps, resumed.total_steps),
+                                  progress=cfg.progress, run_dir=run)
+    else:
+        run = prepare_run_dir(cfg)
+        cfg = dataclasses.replace(cfg, run_dir=run)
+    derived = derive(cfg)
+    (run / "config.json").write_text(json.dumps(config_to_json(cfg, derived), indent=2))
+    if cfg.algo == "dreamer":
+        from raps.agents.dreamer.trainer import train_dreamer
+
+        train_dreamer(cfg, derived, run)
+    else:
+        from raps.agents.sb3_trainer import train_sb3
+
+        train_sb3(cfg, derived, run)
+    return run

@@ -1,0 +1,113 @@
+"""Training smoke tests on tiny budgets: every algo x control end to end, exact resume, CLI errors."""
+
+import csv
+import json
+import zipfile
+
+import pytest
+
+from raps.cli import main
+from raps.train import TrainConfig, train
+
+TASK = "metaworld-drawer-close"
+
+
+def tiny(run_dir, algo, control, total=40, **kw):
+    from raps.agents.sb3 import PPOConfig, SACConfig
+
+    return TrainConfig(task=TASK, algo=algo, control=control, obs=kw.pop("obs", "state"), total_steps=total,
+                       seed=0, run_dir=run_dir, device="cpu", horizon=kw.pop("horizon", 5 if control == "primitives"
+                                                                                 else 10),
+                       log_every=10, eval_every=20, eval_episodes=1, checkpoint_every=20, progress=False,
+                       video=kw.pop("video", False),
+                       sac=SACConfig(learning_starts=10, batch_size=16, buffer_size=1000, net_arch=(32, 32)),
+                       ppo=PPOConfig(n_envs=2, n_steps=10, n_minibatches=2, n_epochs=1, net_arch=(32, 32)),
+                       **kw)
+
+
+def rows(run):
+    with open(run / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("control", ["primitives", "raw"])
+def test_train_writes_every_artifact(tmp_path, algo, control):
+    run = train(tiny(tmp_path / "run", algo, control, video=(control == "primitives")))
+    metrics = rows(run)
+    assert metrics and int(metrics[-1]["env_steps"]) >= 40
+    last = metrics[-1]
+    assert int(last["low_level_steps"]) > int(last["env_steps"])  # primitives and frame skip both > 1
+    assert last["eval_success"] != "" and int(last["updates"]) > 0
+    usage = {k: int(v) for k, v in last.items() if k.startswith("usage_")}
+    assert sum(usage.values()) == int(last["env_steps"])
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["config"]["algo"] == algo and cfg["derived"]["gamma"] == (0.8 if control == "primitives" else 0.99)
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    ckpt = sorted((run / "checkpoints").glob("step_*"))[-1]
+    assert {"model.zip", "rng.pkl", "counters.json"} <= {p.name for p in ckpt.iterdir()}
+    assert zipfile.is_zipfile(ckpt / "model.zip")
+    if algo == "sac":
+        assert (ckpt / "replay_buffer.pkl").exists()
+    if control == "primitives":
+        assert list((run / "videos").glob("*.mp4"))
+
+
+def test_pixels_sac_trains(tmp_path):
+    run = train(tiny(tmp_path / "pix", "sac", "primitives", obs="pixels", total=20))
+    assert rows(run)
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_resume_equals_uninterrupted(tmp_path, algo):
+    full = train(tiny(tmp_path / "full", algo, "primitives", total=80))
+    part = train(tiny(tmp_path / "part", algo, "primitives", total=40))
+    train(tiny(tmp_path / "part", algo, "primitives", total=80, resume=True))
+
+    def strip(rs):
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rs]
+
+    assert strip(rows(full)) == strip(rows(part))
+    import torch
+
+    from raps.agents.sb3_trainer import algo_class
+
+    cls = algo_class(algo)
+    a = cls.load(sorted((full / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
+    b = cls.load(sorted((part / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
+    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert ka == kb and torch.equal(va, vb), ka
+
+
+def test_existing_run_is_never_overwritten(tmp_path):
+    run = train(tiny(tmp_path / "r", "sac", "primitives", total=20))
+    before = (run / "metrics.csv").read_text()
+    with pytest.raises(ValueError, match="already exists.*--resume.*--force"):
+        train(tiny(tmp_path / "r", "sac", "primitives", total=20))
+    assert (run / "metrics.csv").read_text() == before
+    train(tiny(tmp_path / "r", "sac", "primitives", total=20, force=True))
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("r.old-")]
+    assert len(aside) == 1 and (aside[0] / "metrics.csv").read_text() == before
+
+
+def test_eval_reports_usage(tmp_path, capsys):
+    run = train(tiny(tmp_path / "e", "sac", "primitives", total=20))
+    assert main(["eval", "--run", str(run), "--episodes", "2"]) == 0
+    out = json.loads((run / f"eval_{TASK}.json").read_text())
+    assert out["episodes"] == 2 and sum(out["usage"].values()) == 10 and 1 <= out["unique_per_episode"] <= 5
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["train", "--task", "metaworld-nope", "--total-steps", "5"], "unknown task"),
+    (["train", "--total-steps", "0"], "total_steps must be a positive integer"),
+    (["train", "--resume", "--force"], "exclude each other"),
+    (["eval", "--run", "/nonexistent"], "not a run directory"),
+])
+def test_bad_cli_values(argv, match, capsys):
+    assert main(argv) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_bad_choice_rejected_by_parser(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--algo", "dqn"])
