@@ -27,6 +27,7 @@ from typing import Literal
 
 import numpy as np
 
+from raps.agents.dreamer.agent import DreamerConfig
 from raps.agents.sb3 import PPOConfig, SACConfig
 
 ALGOS = ("dreamer", "sac", "ppo")
@@ -65,6 +66,7 @@ class TrainConfig:
     progress: bool = True
     sac: SACConfig = field(default_factory=SACConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    dreamer: DreamerConfig = field(default_factory=DreamerConfig)
 
 
 def validate(cfg: TrainConfig) -> None:
@@ -117,7 +119,7 @@ def derive(cfg: TrainConfig) -> Derived:
     algo_gamma = {"sac": cfg.sac.gamma, "ppo": cfg.ppo.gamma}.get(cfg.algo)
     gamma = algo_gamma if algo_gamma is not None else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
     image = cfg.image_size or (84 if cfg.algo == "ppo" else 64)
-    n_envs = cfg.ppo.n_envs if cfg.algo == "ppo" else 1
+    n_envs = cfg.ppo.n_envs if cfg.algo == "ppo" else 1  # Dreamer collects whole episodes from one env
     quantum = horizon * n_envs
     if cfg.algo == "ppo":
         quantum = math.lcm(quantum, cfg.ppo.n_steps * n_envs)
@@ -163,6 +165,7 @@ def config_from_json(data: dict) -> TrainConfig:
     c = dict(data["config"])
     c["sac"] = SACConfig(**{**c["sac"], "net_arch": tuple(c["sac"]["net_arch"])})
     c["ppo"] = PPOConfig(**{**c["ppo"], "net_arch": tuple(c["ppo"]["net_arch"])})
+    c["dreamer"] = DreamerConfig(**c["dreamer"])
     c["run_dir"] = Path(c["run_dir"]) if c.get("run_dir") else None
     return TrainConfig(**c)
 

@@ -32,6 +32,8 @@ class SACConfig:
     train_freq: int = 1
     gradient_steps: int = 1
     net_arch: tuple[int, ...] = (256, 256)
+    ent_coef: str = "auto_0.1"
+    """Entropy temperature: learned, starting at 0.1 (RAD/CURL's initial temperature)."""
     gamma: float | None = None
     """Discount; None = 1 - 1/H over primitives (the paper), 0.99 for raw actions."""
 
@@ -89,7 +91,7 @@ def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str
     return SAC("CnnPolicy" if obs == "pixels" else "MlpPolicy", env, learning_rate=cfg.learning_rate,
                buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, batch_size=cfg.batch_size,
                tau=cfg.tau, gamma=gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-               target_update_interval=cfg.target_update_interval,
+               target_update_interval=cfg.target_update_interval, ent_coef=cfg.ent_coef,
                policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
                optimize_memory_usage=False, seed=seed, device=device, verbose=0)
 

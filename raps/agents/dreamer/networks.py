@@ -1,0 +1,212 @@
+"""Dreamer's networks (PyTorch): encoders/decoders, the RSSM with a layer-normed GRU, heads, actors.
+
+Sizes follow the paper's Table 2 (DreamerV2 settings): deterministic state 200, stochastic 50 (Gaussian,
+std >= 0.1), RSSM hidden 200, model MLP hidden 400, pixel embedding 1024 (4 conv layers, depth 32).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.distributions import Normal
+
+
+def mlp(inp: int, out: int, hidden: int, layers: int, act=nn.ELU) -> nn.Sequential:
+    mods: list[nn.Module] = []
+    for i in range(layers):
+        mods += [nn.Linear(inp if i == 0 else hidden, hidden), act()]
+    mods.append(nn.Linear(hidden if layers else inp, out))
+    return nn.Sequential(*mods)
+
+
+class ConvEncoder(nn.Module):
+    """64x64x3 uint8 -> 1024-D embedding (kernels 4, stride 2, depth 32, 64, 128, 256)."""
+
+    def __init__(self, depth: int = 32):
+        super().__init__()
+        chans = [3, depth, 2 * depth, 4 * depth, 8 * depth]
+        layers: list[nn.Module] = []
+        for a, b in zip(chans[:-1], chans[1:]):
+            layers += [nn.Conv2d(a, b, 4, 2), nn.ELU()]
+        self.net = nn.Sequential(*layers, nn.Flatten())
+        self.embed_dim = 8 * depth * 2 * 2
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:  # (..., H, W, 3) uint8
+        lead = obs.shape[:-3]
+        x = obs.reshape(-1, *obs.shape[-3:]).permute(0, 3, 1, 2).float() / 255.0 - 0.5
+        return self.net(x).reshape(*lead, -1)
+
+
+class ConvDecoder(nn.Module):
+    """Feature -> 64x64x3 image mean (in the encoder's [-0.5, 0.5] scale)."""
+
+    def __init__(self, feat_dim: int, depth: int = 32):
+        super().__init__()
+        self.fc = nn.Linear(feat_dim, 32 * depth)
+        self.net = nn.Sequential(
+            nn.ConvTranspose2d(32 * depth, 4 * depth, 5, 2), nn.ELU(),
+            nn.ConvTranspose2d(4 * depth, 2 * depth, 5, 2), nn.ELU(),
+            nn.ConvTranspose2d(2 * depth, depth, 6, 2), nn.ELU(),
+            nn.ConvTranspose2d(depth, 3, 6, 2),
+        )
+
+    def forward(self, feat: torch.Tensor) -> torch.Tensor:
+        lead = feat.shape[:-1]
+        x = self.fc(feat.reshape(-1, feat.shape[-1]))[:, :, None, None]
+        return self.net(x).permute(0, 2, 3, 1).reshape(*lead, 64, 64, 3)
+
+
+class LayerNormGRUCell(nn.Module):
+    """GRU cell with layer norm on the gate pre-activations (DreamerV2)."""
+
+    def __init__(self, inp: int, size: int):
+        super().__init__()
+        self.linear = nn.Linear(inp + size, 3 * size, bias=False)
+        self.norm = nn.LayerNorm(3 * size)
+
+    def forward(self, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        parts = self.norm(self.linear(torch.cat([x, h], -1)))
+        reset, cand, update = parts.chunk(3, -1)
+        reset = torch.sigmoid(reset)
+        cand = torch.tanh(reset * cand)
+        update = torch.sigmoid(update - 1.0)  # bias toward keeping the state
+        return update * cand + (1 - update) * h
+
+
+class RSSM(nn.Module):
+    def __init__(self, action_dim: int, embed_dim: int, deter: int = 200, stoch: int = 50, hidden: int = 200,
+                 min_std: float = 0.1):
+        super().__init__()
+        self.deter, self.stoch, self.min_std = deter, stoch, min_std
+        self.img_in = nn.Sequential(nn.Linear(stoch + action_dim, hidden), nn.ELU())
+        self.cell = LayerNormGRUCell(hidden, deter)
+        self.img_out = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, 2 * stoch))
+        self.obs_out = nn.Sequential(nn.Linear(deter + embed_dim, hidden), nn.ELU(), nn.Linear(hidden, 2 * stoch))
+
+    @property
+    def feat_dim(self) -> int:
+        return self.deter + self.stoch
+
+    def initial(self, batch: int, device) -> dict:
+        z = torch.zeros(batch, self.stoch, device=device)
+        return {"mean": z, "std": z + 1.0, "stoch": z, "deter": torch.zeros(batch, self.deter, device=device)}
+
+    def _dist(self, stats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, std = stats.chunk(2, -1)
+        return mean, F.softplus(std) + self.min_std
+
+    def img_step(self, state: dict, action: torch.Tensor) -> dict:
+        deter = self.cell(self.img_in(torch.cat([state["stoch"], action], -1)), state["deter"])
+        mean, std = self._dist(self.img_out(deter))
+        return {"mean": mean, "std": std, "stoch": mean + std * torch.randn_like(std), "deter": deter}
+
+    def obs_step(self, state: dict, action: torch.Tensor, embed: torch.Tensor) -> tuple[dict, dict]:
+        prior = self.img_step(state, action)
+        mean, std = self._dist(self.obs_out(torch.cat([prior["deter"], embed], -1)))
+        post = {"mean": mean, "std": std, "stoch": mean + std * torch.randn_like(std), "deter": prior["deter"]}
+        return post, prior
+
+    def observe(self, embed: torch.Tensor, actions: torch.Tensor, state: dict | None = None) -> tuple[dict, dict]:
+        """Filter a (B, T) sequence; actions[:, t] is the action that led to observation t."""
+        b, t = embed.shape[:2]
+        state = state or self.initial(b, embed.device)
+        posts, priors = [], []
+        for i in range(t):
+            state, prior = self.obs_step(state, actions[:, i], embed[:, i])
+            posts.append(state)
+            priors.append(prior)
+        stack = lambda seq: {k: torch.stack([s[k] for s in seq], 1) for k in seq[0]}  # noqa: E731
+        return stack(posts), stack(priors)
+
+    @staticmethod
+    def feat(state: dict) -> torch.Tensor:
+        return torch.cat([state["stoch"], state["deter"]], -1)
+
+
+def kl_balanced(post: dict, prior: dict, balance: float, free_nats: float) -> torch.Tensor:
+    """KL balancing (DreamerV2): train the prior toward the posterior faster than the reverse."""
+
+    def kl(p_mean, p_std, q_mean, q_std):
+        return torch.distributions.kl_divergence(Normal(p_mean, p_std), Normal(q_mean, q_std)).sum(-1)
+
+    sg = lambda d: {k: v.detach() for k, v in d.items()}  # noqa: E731
+    post_sg, prior_sg = sg(post), sg(prior)
+    to_prior = kl(post_sg["mean"], post_sg["std"], prior["mean"], prior["std"]).mean()
+    to_post = kl(post["mean"], post["std"], prior_sg["mean"], prior_sg["std"]).mean()
+    return balance * torch.clamp(to_prior, min=free_nats) + (1 - balance) * torch.clamp(to_post, min=free_nats)
+
+
+class HybridActor(nn.Module):
+    """Categorical over K primitives (straight-through one-hot) + tanh-normal args for all primitives.
+
+    Flat action = [one-hot * 2 - 1 | tanh args], matching the env's Box layout.
+    """
+
+    def __init__(self, feat_dim: int, num_primitives: int, arg_slices: list[slice], hidden: int = 400,
+                 layers: int = 4, init_std: float = 1.0, min_std: float = 0.1):
+        super().__init__()
+        self.k, self.arg_slices = num_primitives, arg_slices
+        self.num_args = arg_slices[-1].stop - num_primitives
+        self.net = mlp(feat_dim, num_primitives + 2 * self.num_args, hidden, layers)
+        self.min_std = min_std
+        self._std_bias = float(torch.log(torch.expm1(torch.tensor(init_std - min_std))))
+        # mask[i] selects primitive i's args among all args
+        mask = torch.zeros(num_primitives, self.num_args)
+        for i, s in enumerate(arg_slices):
+            mask[i, s.start - num_primitives:s.stop - num_primitives] = 1.0
+        self.register_buffer("arg_mask", mask)
+
+    def dists(self, feat: torch.Tensor):
+        out = self.net(feat)
+        logits, mean, std = out[..., : self.k], out[..., self.k: self.k + self.num_args], out[..., self.k + self.num_args:]
+        std = F.softplus(std + self._std_bias) + self.min_std
+        return torch.distributions.Categorical(logits=logits), Normal(mean, std)
+
+    def sample(self, feat: torch.Tensor, explore: dict | None = None):
+        """Returns (flat action, log-prob of the chosen primitive and its args, entropy)."""
+        cat, normal = self.dists(feat)
+        idx = cat.sample()
+        if explore is not None and explore.get("gen") is not None:
+            # Exploration: random primitive with probability p (drawn from the agent's generator).
+            g = explore["gen"]
+            flip = torch.rand(idx.shape, generator=g) < explore["p_random"]
+            idx = torch.where(flip, torch.randint(0, self.k, idx.shape, generator=g), idx)
+        one_hot = F.one_hot(idx, self.k).float()
+        one_hot = one_hot + cat.probs - cat.probs.detach()  # straight-through
+        raw = normal.rsample()
+        args = torch.tanh(raw)
+        mask = self.arg_mask[idx]
+        # tanh change of variables; only the chosen primitive's args enter the log-prob
+        arg_logp = ((normal.log_prob(raw) - torch.log(1 - args.pow(2) + 1e-6)) * mask).sum(-1)
+        logp = cat.log_prob(idx) + arg_logp
+        entropy = cat.entropy() + (normal.entropy() * mask).sum(-1)
+        return torch.cat([one_hot * 2 - 1, args], -1), logp, entropy
+
+    def mode(self, feat: torch.Tensor) -> torch.Tensor:
+        cat, normal = self.dists(feat)
+        one_hot = F.one_hot(cat.probs.argmax(-1), self.k).float()
+        return torch.cat([one_hot * 2 - 1, torch.tanh(normal.mean)], -1)
+
+
+class ContinuousActor(nn.Module):
+    """Tanh-normal actor for raw actions, trained by backpropagating returns through the dynamics."""
+
+    def __init__(self, feat_dim: int, action_dim: int, hidden: int = 400, layers: int = 4, init_std: float = 1.0,
+                 min_std: float = 0.1):
+        super().__init__()
+        self.net = mlp(feat_dim, 2 * action_dim, hidden, layers)
+        self.min_std = min_std
+        self._std_bias = float(torch.log(torch.expm1(torch.tensor(init_std - min_std))))
+
+    def sample(self, feat: torch.Tensor, explore: dict | None = None):
+        mean, std = self.net(feat).chunk(2, -1)
+        normal = Normal(mean, F.softplus(std + self._std_bias) + self.min_std)
+        raw = normal.rsample()
+        action = torch.tanh(raw)
+        logp = (normal.log_prob(raw) - torch.log(1 - action.pow(2) + 1e-6)).sum(-1)
+        return action, logp, normal.entropy().sum(-1)
+
+    def mode(self, feat: torch.Tensor) -> torch.Tensor:
+        mean, _ = self.net(feat).chunk(2, -1)
+        return torch.tanh(mean)

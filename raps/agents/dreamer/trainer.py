@@ -1,0 +1,228 @@
+"""Dreamer's training loop: episode replay, random prefill, collection with exploration, updates,
+metrics, exact checkpoints (model, optimizers, replay, every generator) and evaluation."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import raps
+from raps.agents.dreamer.agent import Dreamer, DreamerConfig
+from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint
+
+
+class EpisodeReplay:
+    """Complete episodes; sequence t holds (obs_t, action that led to obs_t, reward, continuation)."""
+
+    def __init__(self, seed: int):
+        self.episodes: list[dict[str, np.ndarray]] = []
+        self.rng = np.random.default_rng(seed)
+
+    def add(self, episode: dict[str, np.ndarray]) -> None:
+        self.episodes.append(episode)
+
+    def __len__(self) -> int:
+        return sum(len(e["reward"]) for e in self.episodes)
+
+    def sample(self, batch: int, length: int) -> dict[str, np.ndarray]:
+        out = {k: [] for k in self.episodes[0]}
+        for _ in range(batch):
+            ep = self.episodes[self.rng.integers(len(self.episodes))]
+            n = len(ep["reward"])
+            start = self.rng.integers(0, n - length + 1) if n > length else 0
+            for k in out:
+                out[k].append(ep[k][start:start + length])
+        return {k: np.stack(v) for k, v in out.items()}
+
+
+def _make_env(cfg: TrainConfig, derived: Derived, seed: int, **kw):
+    return raps.make(cfg.task, control=cfg.control, obs=cfg.obs, image_size=derived.image_size, horizon=cfg.horizon,
+                     seed=seed, **kw)
+
+
+def build_agent(cfg: TrainConfig, derived: Derived, env, dcfg: DreamerConfig) -> Dreamer:
+    u = env.unwrapped
+    primitives = (u.codec.num_primitives, u.codec.arg_slices) if u.codec is not None else None
+    obs_dim = None if cfg.obs == "pixels" else int(env.observation_space.shape[0])
+    return Dreamer(dcfg, cfg.obs, obs_dim, int(env.action_space.shape[0]), primitives, derived.gamma,
+                   derived.horizon, derived.device, cfg.seed)
+
+
+def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[int, int]:
+    if hybrid:
+        return dcfg.batch_size or max(1, 2500 // derived.horizon), dcfg.batch_length or derived.horizon + 1
+    return dcfg.batch_size or 50, dcfg.batch_length or 50
+
+
+def run_episode(env, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None):
+    """One episode; agent None = uniform random actions from `rng`. Returns (episode arrays, stats)."""
+    obs, _ = env.reset()
+    a_dim = env.action_space.shape[0]
+    ep = {"obs": [obs], "action": [np.zeros(a_dim, np.float32)], "reward": [0.0], "discount": [1.0]}
+    state = prev = None
+    ret, success, usage, low = 0.0, False, [], 0
+    done = False
+    while not done:
+        if agent is None:
+            action = rng.uniform(-1, 1, a_dim).astype(np.float32)
+        else:
+            a, state, prev = agent.act(obs[None], state, prev, explore)
+            action = a[0].astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        ep["obs"].append(obs)
+        ep["action"].append(action)
+        ep["reward"].append(float(reward))
+        # Truncation counts as the end for imagination: the discount head learns where episodes stop.
+        ep["discount"].append(0.0 if done else 1.0)
+        ret += reward
+        success = success or bool(info["success"])
+        usage.append(info["primitive"])
+        low += int(info["low_level_steps"])
+        if frames is not None:
+            frames += env.render()
+    arrays = {k: np.asarray(v, dtype=np.uint8 if k == "obs" and v[0].dtype == np.uint8 else np.float32)
+              for k, v in ep.items()}
+    return arrays, {"return": ret, "success": success, "usage": usage, "low_level_steps": low}
+
+
+def _to_torch(batch: dict, device: str) -> dict:
+    return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
+
+
+def evaluate(agent: Dreamer, env, episodes: int) -> dict:
+    rets, succ, usage, unique = [], [], Counter(), []
+    for _ in range(episodes):
+        _, st = run_episode(env, agent, np.random.default_rng(0), explore=False)
+        rets.append(st["return"])
+        succ.append(st["success"])
+        usage.update(st["usage"])
+        unique.append(len(set(st["usage"])))
+    return {"return_mean": float(np.mean(rets)), "return_std": float(np.std(rets)), "success": float(np.mean(succ)),
+            "usage": dict(usage), "unique_per_episode": float(np.mean(unique)), "episodes": episodes}
+
+
+def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
+    dcfg = dcfg or cfg.dreamer
+    torch.manual_seed(cfg.seed)
+    env = _make_env(cfg, derived, cfg.seed)
+    eval_env = _make_env(cfg, derived, cfg.seed)
+    agent = build_agent(cfg, derived, env, dcfg)
+    names = [p.name for p in env.unwrapped.primitives] or ["raw"]
+    metrics = MetricsLog(run / "metrics.csv", names)
+    replay = EpisodeReplay(cfg.seed)
+    rng = np.random.default_rng(cfg.seed + 1)  # prefill actions
+    counters = {"step": 0, "low_level_steps": 0, "usage": {}, "wall_time": 0.0, "episodes": 0}
+    ckpt = latest_checkpoint(run) if cfg.resume else None
+    if ckpt is not None:
+        state = torch.load(ckpt / "agent.pt", weights_only=False)
+        agent.load_state_dict(state["params"])
+        agent.load_optim_state(state["optim"])
+        with open(ckpt / "replay.pkl", "rb") as f:
+            replay = pickle.load(f)
+        rng.bit_generator.state = state["prefill_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        counters = json.loads((ckpt / "counters.json").read_text())
+        metrics.start(keep_rows_upto=counters["step"])
+        print(f"resuming {run} from {ckpt.name}")
+    else:
+        metrics.start(keep_rows_upto=None)
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(run / "tb"))
+    batch, length = batch_shape(dcfg, derived, agent.hybrid)
+    step, low, usage = counters["step"], counters["low_level_steps"], Counter(counters["usage"])
+    episodes, t0, offset = counters["episodes"], time.perf_counter(), counters["wall_time"]
+    window, last_train = [], {}
+    bar = None
+    if cfg.progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}")
+    h = derived.horizon
+
+    def every(n: int) -> int:
+        return max(h, -(-n // h) * h)
+
+    while step < cfg.total_steps:
+        explore_agent = None if step < dcfg.prefill else agent
+        ep, st = run_episode(env, explore_agent, rng, explore=True)
+        replay.add(ep)
+        n = len(ep["reward"]) - 1
+        prev_step, step = step, step + n
+        low += st["low_level_steps"]
+        usage.update(st["usage"])
+        episodes += 1
+        window.append((st["return"], st["success"]))
+        if step >= dcfg.prefill:
+            for _ in range((step // dcfg.train_every - prev_step // dcfg.train_every) * dcfg.train_steps):
+                last_train = agent.train_step(_to_torch(replay.sample(batch, length), derived.device))
+        if bar is not None:
+            bar.update(n)
+            bar.set_postfix(success=f"{np.mean([s for _, s in window[-20:]]):.2f}")
+        evaluated = step % every(cfg.eval_every) == 0 or step >= cfg.total_steps
+        if evaluated or step % every(cfg.log_every) == 0:
+            ev = evaluate(agent, eval_env, cfg.eval_episodes) if evaluated else None
+            wall = offset + time.perf_counter() - t0
+            row = {"env_steps": step, "low_level_steps": low, "updates": agent.updates, "wall_time": round(wall, 3),
+                   "episodes": episodes, "train_return": float(np.mean([r for r, _ in window])),
+                   "train_success": float(np.mean([s for _, s in window])),
+                   "eval_return": ev["return_mean"] if ev else "", "eval_success": ev["success"] if ev else ""}
+            row.update({f"usage_{k}": usage.get(k, 0) for k in names})
+            metrics.append(row)
+            for k in ("train_return", "train_success", "eval_return", "eval_success"):
+                if row[k] != "":
+                    writer.add_scalar(f"charts/{k}", row[k], step)
+            for k, v in last_train.items():
+                writer.add_scalar(k, v, step)
+            window = []
+        if step % every(cfg.checkpoint_every) == 0 or step >= cfg.total_steps:
+            _checkpoint(run, step, agent, replay, rng, {
+                "step": step, "low_level_steps": low, "usage": dict(usage), "episodes": episodes,
+                "wall_time": offset + time.perf_counter() - t0})
+    if bar is not None:
+        bar.close()
+    writer.close()
+    if cfg.video:
+        write_video(agent, cfg, derived, run, step)
+
+
+def _checkpoint(run: Path, step: int, agent: Dreamer, replay: EpisodeReplay, rng, counters: dict) -> None:
+    path = run / "checkpoints" / f"step_{step}"
+    path.mkdir(parents=True, exist_ok=True)
+    torch.save({"params": agent.state_dict(), "optim": agent.optim_state(), "prefill_rng": rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state()}, path / "agent.pt")
+    with open(path / "replay.pkl", "wb") as f:
+        pickle.dump(replay, f)
+    (path / "counters.json").write_text(json.dumps(counters))
+
+
+def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
+    import imageio.v2 as imageio
+
+    env = _make_env(cfg, derived, cfg.seed, render_mode="rgb_array_list", render_size=256,
+                    record_every=10 if cfg.control == "primitives" else 1)
+    frames: list = []
+    _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, frames=frames)
+    (run / "videos").mkdir(exist_ok=True)
+    path = run / "videos" / f"eval_step_{step}.mp4"
+    imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
+    print(f"eval video: {path} (success {st['success']:.0f})")
+    return path
+
+
+def evaluate_checkpoint(cfg: TrainConfig, derived: Derived, ckpt: Path, episodes: int, video: bool, run: Path,
+                        env_kwargs: dict) -> dict:
+    env = _make_env(cfg, derived, cfg.seed, **env_kwargs)
+    agent = build_agent(cfg, derived, env, cfg.dreamer)
+    agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
+    stats = evaluate(agent, env, episodes)
+    if video:
+        write_video(agent, cfg, derived, run, int(ckpt.name.split("_")[1]))
+    return stats
