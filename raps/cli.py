@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-BENCHES = ("overhead", "render", "episode", "stop-tolerance", "all")
+BENCHES = ("overhead", "render", "episode", "stop-tolerance", "learning", "all")
 
 
 def _demo(args) -> int:
@@ -23,7 +23,7 @@ def _demo(args) -> int:
 def _bench(args) -> int:
     from raps.bench import episode, overhead, render, stop_tolerance
 
-    names = BENCHES[:-1] if args.name == "all" else (args.name,)
+    names = ("overhead", "render", "episode", "stop-tolerance") if args.name == "all" else (args.name,)
     for name in names:
         if name == "overhead":
             overhead.run(args.task or "metaworld-drawer-close", success_check_every=args.success_check_every)
@@ -33,6 +33,11 @@ def _bench(args) -> int:
             episode.run(args.task or "metaworld-drawer-close")
         elif name == "stop-tolerance":
             stop_tolerance.run(args.task or "metaworld-reach")
+        elif name == "learning":
+            from raps.bench import learning
+
+            tasks = (args.task,) if args.task else ("metaworld-drawer-close", "metaworld-sweep-into")
+            learning.run(tasks=tasks, seeds=tuple(range(args.seeds)), minutes=args.minutes)
     return 0
 
 
@@ -51,6 +56,19 @@ def _eval(argv: list[str]) -> int:
     from raps.evaluate import EvalConfig, evaluate_run
 
     evaluate_run(tyro.cli(EvalConfig, args=argv, prog="raps eval"))
+    return 0
+
+
+def _plot(args) -> int:
+    from raps.analysis.plots import plot_runs
+
+    for metric in args.metric:
+        out = plot_runs(
+            [Path(r) for r in args.runs],
+            Path(args.out).with_suffix("").as_posix() + f"_{metric}.png",
+            metric=metric,
+        )
+        print(f"wrote {out}")
     return 0
 
 
@@ -73,6 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seeds", type=_positive, default=5, help="seeds per task for the success table")
     demo.add_argument("--video-size", type=_positive, default=256, help="video frame edge in pixels")
     demo.add_argument("--record-every", type=_positive, default=20, help="low-level steps per video frame")
+    demo.add_argument(
+        "--train-steps",
+        type=int,
+        default=4000,
+        help="SAC training steps over primitives (0 skips the training part)",
+    )
     demo.set_defaults(func=_demo)
     bench = sub.add_parser("bench", help="benchmarks; results are appended to docs/benchmarks.md")
     bench.add_argument("name", choices=BENCHES)
@@ -83,7 +107,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=50,
         help="success probe interval for the overhead benchmark",
     )
+    bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
+    bench.add_argument("--seeds", type=_positive, default=3, help="learning: seeds per task and control")
     bench.set_defaults(func=_bench)
+    plot = sub.add_parser("plot", help="learning curves of runs: success vs env steps / wall-clock / updates")
+    plot.add_argument("runs", nargs="+", help="run directories")
+    plot.add_argument("--out", default="plots/curves.png", help="output PNG stem (one file per metric)")
+    plot.add_argument(
+        "--metric",
+        nargs="+",
+        default=["eval_success", "train_success"],
+        choices=["eval_success", "train_success", "eval_return", "train_return"],
+    )
+    plot.set_defaults(func=_plot)
     tasks = sub.add_parser("tasks", help="list the registered task ids")
     tasks.add_argument("--suite", default=None)
     tasks.set_defaults(func=_tasks)

@@ -29,6 +29,9 @@ class DemoConfig:
     """Edge of the video frames in pixels."""
     record_every: int = 20
     """Record one video frame every this many low-level steps."""
+    train_steps: int = 4000
+    """SAC over primitives from state on metaworld-drawer-close (0: skip the training part)."""
+    train_task: str = "metaworld-drawer-close"
 
 
 def _episode_frames(task: str, seed: int, cfg: DemoConfig) -> tuple[bool, list[str], list[np.ndarray], list]:
@@ -63,8 +66,48 @@ def _label(frame: np.ndarray, ok: bool) -> np.ndarray:
     return out
 
 
+def train_part(cfg: DemoConfig) -> Path:
+    """A short SAC run over primitives from state: learning curve PNG + eval video."""
+    from raps.agents.sb3 import SACConfig
+    from raps.analysis.plots import load_metrics, plot_runs
+    from raps.train import TrainConfig, train
+
+    run_dir = cfg.out / "sac-run"
+    tc = TrainConfig(
+        task=cfg.train_task,
+        algo="sac",
+        control="primitives",
+        obs="state",
+        total_steps=cfg.train_steps,
+        seed=0,
+        run_dir=run_dir,
+        force=run_dir.exists(),
+        device="cpu",
+        log_every=250,
+        eval_every=500,
+        eval_episodes=1,
+        checkpoint_every=cfg.train_steps,
+        sac=SACConfig(learning_starts=500),
+    )
+    print(f"training SAC over primitives on {cfg.train_task} from state for {cfg.train_steps} steps ...")
+    run = train(tc)
+    curve = plot_runs(
+        [run],
+        cfg.out / "learning_curve.png",
+        metric="train_success",
+        title=f"SAC over primitives, {cfg.train_task} (state): training success",
+    )
+    rows = [r for r in load_metrics(run) if r["eval_success"] != ""]
+    print(
+        f"learning curve: {curve}; last eval success {rows[-1]['eval_success']}, videos in {run / 'videos'}"
+    )
+    return run
+
+
 def run(cfg: DemoConfig) -> list[dict]:
     cfg.out.mkdir(parents=True, exist_ok=True)
+    if cfg.train_steps > 0:
+        train_part(cfg)
     rows, sheet_rows = [], []
     for task in sorted(SOLUTIONS):
         t0 = time.perf_counter()

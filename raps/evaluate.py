@@ -58,8 +58,13 @@ def evaluate_run(ec: EvalConfig) -> dict:
     stats.update({"run": str(run), "checkpoint": ckpt.name, "task": cfg.task, "robot": ec.robot})
     out = run / f"eval_{cfg.task}{'_' + ec.robot if ec.robot else ''}.json"
     out.write_text(json.dumps(stats, indent=2))
-    print(f"{cfg.task} ({ckpt.name}, {ec.episodes} episodes): success {stats['success']:.2f}, "
-          f"return {stats['return_mean']:.2f} +- {stats['return_std']:.2f}, "
-          f"unique primitives/episode {stats['unique_per_episode']:.2f}")
-    print("primitive calls: " + ", ".join(f"{k} {v}" for k, v in sorted(stats["usage"].items(), key=lambda kv: -kv[1])))
+    print(
+        f"{cfg.task} ({ckpt.name}, {ec.episodes} episodes): success {stats['success']:.2f}, "
+        f"return {stats['return_mean']:.2f} +- {stats['return_std']:.2f}, "
+        f"unique primitives/episode {stats['unique_per_episode']:.2f}"
+    )
+    print(
+        "primitive calls: "
+        + ", ".join(f"{k} {v}" for k, v in sorted(stats["usage"].items(), key=lambda kv: -kv[1]))
+    )
     return stats

@@ -63,6 +63,8 @@ class TrainConfig:
     checkpoint_every: int = 5_000
     video: bool = True
     """Write an eval video (mp4) at the end of training."""
+    max_minutes: float | None = None
+    """Stop at the first episode boundary after this much wall-clock (benchmarks with equal budgets)."""
     progress: bool = True
     sac: SACConfig = field(default_factory=SACConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -80,7 +82,14 @@ def validate(cfg: TrainConfig) -> None:
         raise ValueError(f"obs={cfg.obs!r} is not allowed; choose 'pixels' or 'state'")
     if cfg.device not in ("auto", "cpu", "cuda"):
         raise ValueError(f"device={cfg.device!r} is not allowed; choose 'auto', 'cpu' or 'cuda'")
-    for name in ("total_steps", "log_every", "eval_every", "eval_episodes", "checkpoint_every", "frame_stack"):
+    for name in (
+        "total_steps",
+        "log_every",
+        "eval_every",
+        "eval_episodes",
+        "checkpoint_every",
+        "frame_stack",
+    ):
         value = getattr(cfg, name)
         if not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -117,7 +126,11 @@ def derive(cfg: TrainConfig) -> Derived:
     horizon = probe.unwrapped.horizon
     probe.close()
     algo_gamma = {"sac": cfg.sac.gamma, "ppo": cfg.ppo.gamma}.get(cfg.algo)
-    gamma = algo_gamma if algo_gamma is not None else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
+    gamma = (
+        algo_gamma
+        if algo_gamma is not None
+        else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
+    )
     image = cfg.image_size or (84 if cfg.algo == "ppo" else 64)
     n_envs = cfg.ppo.n_envs if cfg.algo == "ppo" else 1  # Dreamer collects whole episodes from one env
     quantum = horizon * n_envs
@@ -137,8 +150,10 @@ def prepare_run_dir(cfg: TrainConfig) -> Path:
         if cfg.resume:
             return run
         if not cfg.force:
-            raise ValueError(f"run directory {run} already exists; pass --resume to continue it or --force to "
-                             f"move it aside and start over")
+            raise ValueError(
+                f"run directory {run} already exists; pass --resume to continue it or --force to "
+                f"move it aside and start over"
+            )
         aside = run.with_name(f"{run.name}.old-{time.strftime('%Y%m%d-%H%M%S')}")
         shutil.move(str(run), str(aside))
         print(f"moved the existing run to {aside}")
@@ -177,8 +192,17 @@ class MetricsLog:
     def __init__(self, path: Path, primitive_names: list[str]):
         self.path = path
         self.usage_columns = [f"usage_{n}" for n in primitive_names]
-        self.columns = ["env_steps", "low_level_steps", "updates", "wall_time", "episodes", "train_return",
-                        "train_success", "eval_return", "eval_success"] + self.usage_columns
+        self.columns = [
+            "env_steps",
+            "low_level_steps",
+            "updates",
+            "wall_time",
+            "episodes",
+            "train_return",
+            "train_success",
+            "eval_return",
+            "eval_success",
+        ] + self.usage_columns
 
     def start(self, keep_rows_upto: int | None) -> None:
         """New file, or (resume) keep the rows up to the checkpoint and save the rest aside."""
@@ -204,8 +228,12 @@ class MetricsLog:
 def rng_state(action_space) -> dict:
     import torch
 
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
-            "action_space": action_space.np_random.bit_generator.state}
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+        "action_space": action_space.np_random.bit_generator.state,
+    }
 
 
 def set_rng_state(state: dict, action_space) -> None:
@@ -231,8 +259,13 @@ def train(cfg: TrainConfig) -> Path:
         saved = json.loads((run / "config.json").read_text())
         resumed = config_from_json(saved)
         # The saved run defines the experiment; only the length may grow on resume.
-        cfg = dataclasses.replace(resumed, resume=True, total_steps=max(cfg.total_steps, resumed.total_steps),
-                                  progress=cfg.progress, run_dir=run)
+        cfg = dataclasses.replace(
+            resumed,
+            resume=True,
+            total_steps=max(cfg.total_steps, resumed.total_steps),
+            progress=cfg.progress,
+            run_dir=run,
+        )
     else:
         run = prepare_run_dir(cfg)
         cfg = dataclasses.replace(cfg, run_dir=run)

@@ -13,16 +13,38 @@ TASK = "metaworld-drawer-close"
 
 
 def tiny(run_dir, algo, control, total=40, **kw):
+    from raps.agents.dreamer.agent import DreamerConfig
     from raps.agents.sb3 import PPOConfig, SACConfig
 
-    return TrainConfig(task=TASK, algo=algo, control=control, obs=kw.pop("obs", "state"), total_steps=total,
-                       seed=0, run_dir=run_dir, device="cpu", horizon=kw.pop("horizon", 5 if control == "primitives"
-                                                                                 else 10),
-                       log_every=10, eval_every=20, eval_episodes=1, checkpoint_every=20, progress=False,
-                       video=kw.pop("video", False),
-                       sac=SACConfig(learning_starts=10, batch_size=16, buffer_size=1000, net_arch=(32, 32)),
-                       ppo=PPOConfig(n_envs=2, n_steps=10, n_minibatches=2, n_epochs=1, net_arch=(32, 32)),
-                       **kw)
+    return TrainConfig(
+        task=TASK,
+        algo=algo,
+        control=control,
+        obs=kw.pop("obs", "state"),
+        total_steps=total,
+        seed=0,
+        run_dir=run_dir,
+        device="cpu",
+        horizon=kw.pop("horizon", 5 if control == "primitives" else 10),
+        log_every=10,
+        eval_every=20,
+        eval_episodes=1,
+        checkpoint_every=20,
+        progress=False,
+        video=kw.pop("video", False),
+        sac=SACConfig(learning_starts=10, batch_size=16, buffer_size=1000, net_arch=(32, 32)),
+        ppo=PPOConfig(n_envs=2, n_steps=10, n_minibatches=2, n_epochs=1, net_arch=(32, 32)),
+        dreamer=DreamerConfig(
+            model_hidden=32,
+            deter=16,
+            stoch=8,
+            rssm_hidden=16,
+            batch_size=4,
+            batch_length=kw.pop("batch_length", None),
+            prefill=10,
+        ),
+        **kw,
+    )
 
 
 def rows(run):
@@ -30,7 +52,7 @@ def rows(run):
         return list(csv.DictReader(f))
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "ppo", "dreamer"])
 @pytest.mark.parametrize("control", ["primitives", "raw"])
 def test_train_writes_every_artifact(tmp_path, algo, control):
     run = train(tiny(tmp_path / "run", algo, control, video=(control == "primitives")))
@@ -42,11 +64,16 @@ def test_train_writes_every_artifact(tmp_path, algo, control):
     usage = {k: int(v) for k, v in last.items() if k.startswith("usage_")}
     assert sum(usage.values()) == int(last["env_steps"])
     cfg = json.loads((run / "config.json").read_text())
-    assert cfg["config"]["algo"] == algo and cfg["derived"]["gamma"] == (0.8 if control == "primitives" else 0.99)
+    assert cfg["config"]["algo"] == algo and cfg["derived"]["gamma"] == (
+        0.8 if control == "primitives" else 0.99
+    )
     assert list((run / "tb").glob("events.out.tfevents.*"))
     ckpt = sorted((run / "checkpoints").glob("step_*"))[-1]
-    assert {"model.zip", "rng.pkl", "counters.json"} <= {p.name for p in ckpt.iterdir()}
-    assert zipfile.is_zipfile(ckpt / "model.zip")
+    files = {p.name for p in ckpt.iterdir()}
+    if algo == "dreamer":
+        assert {"agent.pt", "replay.pkl", "counters.json"} <= files
+    else:
+        assert {"model.zip", "rng.pkl", "counters.json"} <= files and zipfile.is_zipfile(ckpt / "model.zip")
     if algo == "sac":
         assert (ckpt / "replay_buffer.pkl").exists()
     if control == "primitives":
@@ -58,7 +85,7 @@ def test_pixels_sac_trains(tmp_path):
     assert rows(run)
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "ppo", "dreamer"])
 def test_resume_equals_uninterrupted(tmp_path, algo):
     full = train(tiny(tmp_path / "full", algo, "primitives", total=80))
     part = train(tiny(tmp_path / "part", algo, "primitives", total=40))
@@ -69,6 +96,12 @@ def test_resume_equals_uninterrupted(tmp_path, algo):
 
     assert strip(rows(full)) == strip(rows(part))
     import torch
+
+    if algo == "dreamer":
+        a = torch.load(full / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
+        b = torch.load(part / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+        return
 
     from raps.agents.sb3_trainer import algo_class
 
@@ -97,12 +130,15 @@ def test_eval_reports_usage(tmp_path, capsys):
     assert out["episodes"] == 2 and sum(out["usage"].values()) == 10 and 1 <= out["unique_per_episode"] <= 5
 
 
-@pytest.mark.parametrize("argv,match", [
-    (["train", "--task", "metaworld-nope", "--total-steps", "5"], "unknown task"),
-    (["train", "--total-steps", "0"], "total_steps must be a positive integer"),
-    (["train", "--resume", "--force"], "exclude each other"),
-    (["eval", "--run", "/nonexistent"], "not a run directory"),
-])
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["train", "--task", "metaworld-nope", "--total-steps", "5"], "unknown task"),
+        (["train", "--total-steps", "0"], "total_steps must be a positive integer"),
+        (["train", "--resume", "--force"], "exclude each other"),
+        (["eval", "--run", "/nonexistent"], "not a run directory"),
+    ],
+)
 def test_bad_cli_values(argv, match, capsys):
     assert main(argv) == 2
     assert match in capsys.readouterr().err

@@ -88,12 +88,25 @@ def policy_kwargs(obs: str, net_arch: tuple[int, ...], shared_encoder: bool) -> 
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
     from stable_baselines3 import SAC
 
-    return SAC("CnnPolicy" if obs == "pixels" else "MlpPolicy", env, learning_rate=cfg.learning_rate,
-               buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, batch_size=cfg.batch_size,
-               tau=cfg.tau, gamma=gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-               target_update_interval=cfg.target_update_interval, ent_coef=cfg.ent_coef,
-               policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
-               optimize_memory_usage=False, seed=seed, device=device, verbose=0)
+    return SAC(
+        "CnnPolicy" if obs == "pixels" else "MlpPolicy",
+        env,
+        learning_rate=cfg.learning_rate,
+        buffer_size=cfg.buffer_size,
+        learning_starts=cfg.learning_starts,
+        batch_size=cfg.batch_size,
+        tau=cfg.tau,
+        gamma=gamma,
+        train_freq=cfg.train_freq,
+        gradient_steps=cfg.gradient_steps,
+        target_update_interval=cfg.target_update_interval,
+        ent_coef=cfg.ent_coef,
+        policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+        optimize_memory_usage=False,
+        seed=seed,
+        device=device,
+        verbose=0,
+    )
 
 
 def make_ppo(cfg: PPOConfig, env, obs: str, gamma: float, seed: int, device: str):
@@ -101,10 +114,24 @@ def make_ppo(cfg: PPOConfig, env, obs: str, gamma: float, seed: int, device: str
 
     rollout = cfg.n_steps * env.num_envs
     if rollout % cfg.n_minibatches:
-        raise ValueError(f"n_steps * n_envs = {rollout} must be divisible by n_minibatches = {cfg.n_minibatches}")
-    return PPO("CnnPolicy" if obs == "pixels" else "MlpPolicy", env, learning_rate=cfg.learning_rate,
-               n_steps=cfg.n_steps, batch_size=rollout // cfg.n_minibatches, n_epochs=cfg.n_epochs, gamma=gamma,
-               gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef,
-               max_grad_norm=cfg.max_grad_norm,
-               policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
-               seed=seed, device=device, verbose=0)
+        raise ValueError(
+            f"n_steps * n_envs = {rollout} must be divisible by n_minibatches = {cfg.n_minibatches}"
+        )
+    return PPO(
+        "CnnPolicy" if obs == "pixels" else "MlpPolicy",
+        env,
+        learning_rate=cfg.learning_rate,
+        n_steps=cfg.n_steps,
+        batch_size=rollout // cfg.n_minibatches,
+        n_epochs=cfg.n_epochs,
+        gamma=gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_range,
+        ent_coef=cfg.ent_coef,
+        vf_coef=cfg.vf_coef,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+        seed=seed,
+        device=device,
+        verbose=0,
+    )

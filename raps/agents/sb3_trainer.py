@@ -25,8 +25,15 @@ def make_vec_env(cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, **e
 
     def factory(i: int):
         def make():
-            return raps.make(cfg.task, control=cfg.control, obs=cfg.obs, image_size=derived.image_size,
-                             horizon=cfg.horizon, seed=seed, **env_kwargs)
+            return raps.make(
+                cfg.task,
+                control=cfg.control,
+                obs=cfg.obs,
+                image_size=derived.image_size,
+                horizon=cfg.horizon,
+                seed=seed,
+                **env_kwargs,
+            )
 
         return make
 
@@ -55,9 +62,14 @@ def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
         successes.append(success)
         usage.update(used)
         unique.append(len(set(used)))
-    return {"return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
-            "success": float(np.mean(successes)), "usage": dict(usage), "unique_per_episode": float(np.mean(unique)),
-            "episodes": episodes}
+    return {
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "success": float(np.mean(successes)),
+        "usage": dict(usage),
+        "unique_per_episode": float(np.mean(unique)),
+        "episodes": episodes,
+    }
 
 
 def _base_env(venv):
@@ -70,8 +82,15 @@ class RunCallback(BaseCallback):
     """Counts low-level steps and primitive usage, writes metrics rows, evaluates and checkpoints at
     episode/rollout boundaries (between updates, so that resume is exact)."""
 
-    def __init__(self, cfg: TrainConfig, derived: Derived, run: Path, metrics: MetricsLog, eval_venv,
-                 counters: dict | None):
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        derived: Derived,
+        run: Path,
+        metrics: MetricsLog,
+        eval_venv,
+        counters: dict | None,
+    ):
         super().__init__()
         self.cfg, self.derived, self.run, self.metrics, self.eval_venv = cfg, derived, run, metrics, eval_venv
         c = counters or {}
@@ -86,6 +105,7 @@ class RunCallback(BaseCallback):
         self._t0 = time.perf_counter()
         self.bar = None
         self.start_step = -1
+        self.out_of_time = False
         self.done_step = c.get("step", -1)
 
     def elapsed(self) -> float:
@@ -100,8 +120,13 @@ class RunCallback(BaseCallback):
         if self.cfg.progress:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=self.cfg.total_steps, initial=self.model.num_timesteps, unit="step",
-                            desc=f"{self.cfg.algo} {self.cfg.task}")
+            self.bar = tqdm(
+                total=self.cfg.total_steps,
+                initial=self.model.num_timesteps,
+                unit="step",
+                desc=f"{self.cfg.algo} {self.cfg.task}",
+                mininterval=1.0,
+            )
 
     def _on_step(self) -> bool:
         infos, rewards, dones = self.locals["infos"], self.locals["rewards"], self.locals["dones"]
@@ -114,6 +139,8 @@ class RunCallback(BaseCallback):
                 self.window.append((self._ep_return[i], bool(self._ep_success[i])))
                 self.episodes += 1
                 self._ep_return[i], self._ep_success[i] = 0.0, False
+        if self.out_of_time:
+            return False
         if self.bar is not None:
             self.bar.update(len(infos))
             if self.window:
@@ -122,7 +149,13 @@ class RunCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         # Called after the previous update: the state here is what a resumed run starts from.
-        self.boundary(self.model.num_timesteps)
+        step = self.model.num_timesteps
+        budget = self.cfg.max_minutes
+        if budget is not None and step % self.derived.quantum == 0 and self.elapsed() > 60.0 * budget:
+            self.boundary(step, final=True)  # wrap up here; the next step tells SB3 to stop
+            self.out_of_time = True
+            return
+        self.boundary(step)
 
     def _on_training_end(self) -> None:
         if self.bar is not None:
@@ -148,11 +181,17 @@ class RunCallback(BaseCallback):
         train_ret = float(np.mean([r for r, _ in self.window])) if self.window else ""
         train_succ = float(np.mean([s for _, s in self.window])) if self.window else ""
         updates = int(getattr(self.model, "_n_updates", 0))
-        row = {"env_steps": step, "low_level_steps": self.low_level_steps, "updates": updates,
-               "wall_time": round(self.elapsed(), 3), "episodes": self.episodes, "train_return": train_ret,
-               "train_success": train_succ,
-               "eval_return": self.last_eval["return_mean"] if evaluated else "",
-               "eval_success": self.last_eval["success"] if evaluated else ""}
+        row = {
+            "env_steps": step,
+            "low_level_steps": self.low_level_steps,
+            "updates": updates,
+            "wall_time": round(self.elapsed(), 3),
+            "episodes": self.episodes,
+            "train_return": train_ret,
+            "train_success": train_succ,
+            "eval_return": self.last_eval["return_mean"] if evaluated else "",
+            "eval_success": self.last_eval["success"] if evaluated else "",
+        }
         for name in self.usage_names():
             row[f"usage_{name}"] = self.usage.get(name, 0)
         self.metrics.append(row)
@@ -169,8 +208,14 @@ class RunCallback(BaseCallback):
         return [c.removeprefix("usage_") for c in self.metrics.usage_columns]
 
     def counters(self, step: int) -> dict:
-        return {"step": step, "low_level_steps": self.low_level_steps, "usage": dict(self.usage),
-                "wall_time": self.elapsed(), "last_eval": self.last_eval, "episodes": self.episodes}
+        return {
+            "step": step,
+            "low_level_steps": self.low_level_steps,
+            "usage": dict(self.usage),
+            "wall_time": self.elapsed(),
+            "last_eval": self.last_eval,
+            "episodes": self.episodes,
+        }
 
     def checkpoint(self, step: int) -> None:
         path = self.run / "checkpoints" / f"step_{step}"
@@ -234,8 +279,15 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
 def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
     import imageio.v2 as imageio
 
-    video_venv = make_vec_env(cfg, derived, 1, cfg.seed, render_mode="rgb_array_list", render_size=256,
-                              record_every=10 if cfg.control == "primitives" else 1)
+    video_venv = make_vec_env(
+        cfg,
+        derived,
+        1,
+        cfg.seed,
+        render_mode="rgb_array_list",
+        render_size=256,
+        record_every=10 if cfg.control == "primitives" else 1,
+    )
     frames: list = []
     stats = evaluate(model, video_venv, 1, frames=frames)
     video_venv.close()

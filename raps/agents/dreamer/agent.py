@@ -64,8 +64,18 @@ class DreamerConfig:
 
 
 class Dreamer(nn.Module):
-    def __init__(self, cfg: DreamerConfig, obs_kind: str, obs_dim: int | None, action_dim: int,
-                 primitives: tuple[int, list[slice]] | None, gamma: float, horizon: int, device: str, seed: int):
+    def __init__(
+        self,
+        cfg: DreamerConfig,
+        obs_kind: str,
+        obs_dim: int | None,
+        action_dim: int,
+        primitives: tuple[int, list[slice]] | None,
+        gamma: float,
+        horizon: int,
+        device: str,
+        seed: int,
+    ):
         super().__init__()
         self.cfg, self.obs_kind, self.gamma, self.device_name = cfg, obs_kind, gamma, device
         self.hybrid = primitives is not None
@@ -82,13 +92,19 @@ class Dreamer(nn.Module):
         self.reward = mlp(feat, 1, cfg.model_hidden, 2)
         self.discount = mlp(feat, 1, cfg.model_hidden, 2) if self.hybrid else None
         if self.hybrid:
-            self.actor: nn.Module = HybridActor(feat, primitives[0], primitives[1], cfg.model_hidden, cfg.actor_layers)
+            self.actor: nn.Module = HybridActor(
+                feat, primitives[0], primitives[1], cfg.model_hidden, cfg.actor_layers
+            )
         else:
             self.actor = ContinuousActor(feat, action_dim, cfg.model_hidden, cfg.actor_layers)
         self.value = mlp(feat, 1, cfg.model_hidden, cfg.value_layers)
         self.target_value = copy.deepcopy(self.value).requires_grad_(False)
-        model_params = [*self.encoder.parameters(), *self.rssm.parameters(), *self.decoder.parameters(),
-                        *self.reward.parameters()] + ([*self.discount.parameters()] if self.discount else [])
+        model_params = [
+            *self.encoder.parameters(),
+            *self.rssm.parameters(),
+            *self.decoder.parameters(),
+            *self.reward.parameters(),
+        ] + ([*self.discount.parameters()] if self.discount else [])
         self.model_params = model_params
         self.model_opt = torch.optim.Adam(model_params, lr=cfg.model_lr, eps=1e-5)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, eps=1e-5)
@@ -111,7 +127,9 @@ class Dreamer(nn.Module):
         feat = self.rssm.feat(state)
         if explore:
             if self.hybrid:
-                action, _, _ = self.actor.sample(feat, {"gen": self.gen, "p_random": self.cfg.explore_p_random})
+                action, _, _ = self.actor.sample(
+                    feat, {"gen": self.gen, "p_random": self.cfg.explore_p_random}
+                )
             else:
                 action, _, _ = self.actor.sample(feat)
             noise = torch.randn(action.shape, generator=self.gen) * self.cfg.explore_arg_noise
@@ -141,7 +159,11 @@ class Dreamer(nn.Module):
         reward_loss = ((self.reward(feat).squeeze(-1) - rewards) ** 2).mean()
         kl = kl_balanced(post, prior, self.cfg.kl_balance, self.cfg.free_nats)
         loss = obs_loss + self.cfg.reward_scale * reward_loss + kl
-        metrics = {"model/obs_loss": obs_loss.item(), "model/reward_loss": reward_loss.item(), "model/kl": kl.item()}
+        metrics = {
+            "model/obs_loss": obs_loss.item(),
+            "model/reward_loss": reward_loss.item(),
+            "model/kl": kl.item(),
+        }
         if self.discount is not None:
             logits = self.discount(feat).squeeze(-1)
             disc_loss = nn.functional.binary_cross_entropy_with_logits(logits, discounts)
@@ -212,8 +234,12 @@ class Dreamer(nn.Module):
         self.reward.requires_grad_(True)
         if self.discount is not None:
             self.discount.requires_grad_(True)
-        return {"behaviour/actor_loss": actor_loss.item(), "behaviour/value_loss": value_loss.item(),
-                "behaviour/imag_return": returns.mean().item(), "behaviour/entropy": ents.mean().item()}
+        return {
+            "behaviour/actor_loss": actor_loss.item(),
+            "behaviour/value_loss": value_loss.item(),
+            "behaviour/imag_return": returns.mean().item(),
+            "behaviour/entropy": ents.mean().item(),
+        }
 
     def train_step(self, batch: dict) -> dict:
         metrics, post = self.train_world_model(batch)
@@ -224,8 +250,13 @@ class Dreamer(nn.Module):
         return metrics
 
     def optim_state(self) -> dict:
-        return {"model": self.model_opt.state_dict(), "actor": self.actor_opt.state_dict(),
-                "value": self.value_opt.state_dict(), "updates": self.updates, "gen": self.gen.get_state()}
+        return {
+            "model": self.model_opt.state_dict(),
+            "actor": self.actor_opt.state_dict(),
+            "value": self.value_opt.state_dict(),
+            "updates": self.updates,
+            "gen": self.gen.get_state(),
+        }
 
     def load_optim_state(self, state: dict) -> None:
         self.model_opt.load_state_dict(state["model"])

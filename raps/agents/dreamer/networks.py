@@ -45,9 +45,12 @@ class ConvDecoder(nn.Module):
         super().__init__()
         self.fc = nn.Linear(feat_dim, 32 * depth)
         self.net = nn.Sequential(
-            nn.ConvTranspose2d(32 * depth, 4 * depth, 5, 2), nn.ELU(),
-            nn.ConvTranspose2d(4 * depth, 2 * depth, 5, 2), nn.ELU(),
-            nn.ConvTranspose2d(2 * depth, depth, 6, 2), nn.ELU(),
+            nn.ConvTranspose2d(32 * depth, 4 * depth, 5, 2),
+            nn.ELU(),
+            nn.ConvTranspose2d(4 * depth, 2 * depth, 5, 2),
+            nn.ELU(),
+            nn.ConvTranspose2d(2 * depth, depth, 6, 2),
+            nn.ELU(),
             nn.ConvTranspose2d(depth, 3, 6, 2),
         )
 
@@ -75,14 +78,23 @@ class LayerNormGRUCell(nn.Module):
 
 
 class RSSM(nn.Module):
-    def __init__(self, action_dim: int, embed_dim: int, deter: int = 200, stoch: int = 50, hidden: int = 200,
-                 min_std: float = 0.1):
+    def __init__(
+        self,
+        action_dim: int,
+        embed_dim: int,
+        deter: int = 200,
+        stoch: int = 50,
+        hidden: int = 200,
+        min_std: float = 0.1,
+    ):
         super().__init__()
         self.deter, self.stoch, self.min_std = deter, stoch, min_std
         self.img_in = nn.Sequential(nn.Linear(stoch + action_dim, hidden), nn.ELU())
         self.cell = LayerNormGRUCell(hidden, deter)
         self.img_out = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, 2 * stoch))
-        self.obs_out = nn.Sequential(nn.Linear(deter + embed_dim, hidden), nn.ELU(), nn.Linear(hidden, 2 * stoch))
+        self.obs_out = nn.Sequential(
+            nn.Linear(deter + embed_dim, hidden), nn.ELU(), nn.Linear(hidden, 2 * stoch)
+        )
 
     @property
     def feat_dim(self) -> int:
@@ -104,10 +116,17 @@ class RSSM(nn.Module):
     def obs_step(self, state: dict, action: torch.Tensor, embed: torch.Tensor) -> tuple[dict, dict]:
         prior = self.img_step(state, action)
         mean, std = self._dist(self.obs_out(torch.cat([prior["deter"], embed], -1)))
-        post = {"mean": mean, "std": std, "stoch": mean + std * torch.randn_like(std), "deter": prior["deter"]}
+        post = {
+            "mean": mean,
+            "std": std,
+            "stoch": mean + std * torch.randn_like(std),
+            "deter": prior["deter"],
+        }
         return post, prior
 
-    def observe(self, embed: torch.Tensor, actions: torch.Tensor, state: dict | None = None) -> tuple[dict, dict]:
+    def observe(
+        self, embed: torch.Tensor, actions: torch.Tensor, state: dict | None = None
+    ) -> tuple[dict, dict]:
         """Filter a (B, T) sequence; actions[:, t] is the action that led to observation t."""
         b, t = embed.shape[:2]
         state = state or self.initial(b, embed.device)
@@ -134,7 +153,9 @@ def kl_balanced(post: dict, prior: dict, balance: float, free_nats: float) -> to
     post_sg, prior_sg = sg(post), sg(prior)
     to_prior = kl(post_sg["mean"], post_sg["std"], prior["mean"], prior["std"]).mean()
     to_post = kl(post["mean"], post["std"], prior_sg["mean"], prior_sg["std"]).mean()
-    return balance * torch.clamp(to_prior, min=free_nats) + (1 - balance) * torch.clamp(to_post, min=free_nats)
+    return balance * torch.clamp(to_prior, min=free_nats) + (1 - balance) * torch.clamp(
+        to_post, min=free_nats
+    )
 
 
 class HybridActor(nn.Module):
@@ -143,8 +164,16 @@ class HybridActor(nn.Module):
     Flat action = [one-hot * 2 - 1 | tanh args], matching the env's Box layout.
     """
 
-    def __init__(self, feat_dim: int, num_primitives: int, arg_slices: list[slice], hidden: int = 400,
-                 layers: int = 4, init_std: float = 1.0, min_std: float = 0.1):
+    def __init__(
+        self,
+        feat_dim: int,
+        num_primitives: int,
+        arg_slices: list[slice],
+        hidden: int = 400,
+        layers: int = 4,
+        init_std: float = 1.0,
+        min_std: float = 0.1,
+    ):
         super().__init__()
         self.k, self.arg_slices = num_primitives, arg_slices
         self.num_args = arg_slices[-1].stop - num_primitives
@@ -154,12 +183,16 @@ class HybridActor(nn.Module):
         # mask[i] selects primitive i's args among all args
         mask = torch.zeros(num_primitives, self.num_args)
         for i, s in enumerate(arg_slices):
-            mask[i, s.start - num_primitives:s.stop - num_primitives] = 1.0
+            mask[i, s.start - num_primitives : s.stop - num_primitives] = 1.0
         self.register_buffer("arg_mask", mask)
 
     def dists(self, feat: torch.Tensor):
         out = self.net(feat)
-        logits, mean, std = out[..., : self.k], out[..., self.k: self.k + self.num_args], out[..., self.k + self.num_args:]
+        logits, mean, std = (
+            out[..., : self.k],
+            out[..., self.k : self.k + self.num_args],
+            out[..., self.k + self.num_args :],
+        )
         std = F.softplus(std + self._std_bias) + self.min_std
         return torch.distributions.Categorical(logits=logits), Normal(mean, std)
 
@@ -192,8 +225,15 @@ class HybridActor(nn.Module):
 class ContinuousActor(nn.Module):
     """Tanh-normal actor for raw actions, trained by backpropagating returns through the dynamics."""
 
-    def __init__(self, feat_dim: int, action_dim: int, hidden: int = 400, layers: int = 4, init_std: float = 1.0,
-                 min_std: float = 0.1):
+    def __init__(
+        self,
+        feat_dim: int,
+        action_dim: int,
+        hidden: int = 400,
+        layers: int = 4,
+        init_std: float = 1.0,
+        min_std: float = 0.1,
+    ):
         super().__init__()
         self.net = mlp(feat_dim, 2 * action_dim, hidden, layers)
         self.min_std = min_std

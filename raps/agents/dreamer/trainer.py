@@ -37,21 +37,37 @@ class EpisodeReplay:
             n = len(ep["reward"])
             start = self.rng.integers(0, n - length + 1) if n > length else 0
             for k in out:
-                out[k].append(ep[k][start:start + length])
+                out[k].append(ep[k][start : start + length])
         return {k: np.stack(v) for k, v in out.items()}
 
 
 def _make_env(cfg: TrainConfig, derived: Derived, seed: int, **kw):
-    return raps.make(cfg.task, control=cfg.control, obs=cfg.obs, image_size=derived.image_size, horizon=cfg.horizon,
-                     seed=seed, **kw)
+    return raps.make(
+        cfg.task,
+        control=cfg.control,
+        obs=cfg.obs,
+        image_size=derived.image_size,
+        horizon=cfg.horizon,
+        seed=seed,
+        **kw,
+    )
 
 
 def build_agent(cfg: TrainConfig, derived: Derived, env, dcfg: DreamerConfig) -> Dreamer:
     u = env.unwrapped
     primitives = (u.codec.num_primitives, u.codec.arg_slices) if u.codec is not None else None
     obs_dim = None if cfg.obs == "pixels" else int(env.observation_space.shape[0])
-    return Dreamer(dcfg, cfg.obs, obs_dim, int(env.action_space.shape[0]), primitives, derived.gamma,
-                   derived.horizon, derived.device, cfg.seed)
+    return Dreamer(
+        dcfg,
+        cfg.obs,
+        obs_dim,
+        int(env.action_space.shape[0]),
+        primitives,
+        derived.gamma,
+        derived.horizon,
+        derived.device,
+        cfg.seed,
+    )
 
 
 def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[int, int]:
@@ -60,7 +76,9 @@ def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[in
     return dcfg.batch_size or 50, dcfg.batch_length or 50
 
 
-def run_episode(env, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None):
+def run_episode(
+    env, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None
+):
     """One episode; agent None = uniform random actions from `rng`. Returns (episode arrays, stats)."""
     obs, _ = env.reset()
     a_dim = env.action_space.shape[0]
@@ -87,8 +105,10 @@ def run_episode(env, agent: Dreamer | None, rng: np.random.Generator, explore: b
         low += int(info["low_level_steps"])
         if frames is not None:
             frames += env.render()
-    arrays = {k: np.asarray(v, dtype=np.uint8 if k == "obs" and v[0].dtype == np.uint8 else np.float32)
-              for k, v in ep.items()}
+    arrays = {
+        k: np.asarray(v, dtype=np.uint8 if k == "obs" and v[0].dtype == np.uint8 else np.float32)
+        for k, v in ep.items()
+    }
     return arrays, {"return": ret, "success": success, "usage": usage, "low_level_steps": low}
 
 
@@ -104,8 +124,14 @@ def evaluate(agent: Dreamer, env, episodes: int) -> dict:
         succ.append(st["success"])
         usage.update(st["usage"])
         unique.append(len(set(st["usage"])))
-    return {"return_mean": float(np.mean(rets)), "return_std": float(np.std(rets)), "success": float(np.mean(succ)),
-            "usage": dict(usage), "unique_per_episode": float(np.mean(unique)), "episodes": episodes}
+    return {
+        "return_mean": float(np.mean(rets)),
+        "return_std": float(np.std(rets)),
+        "success": float(np.mean(succ)),
+        "usage": dict(usage),
+        "unique_per_episode": float(np.mean(unique)),
+        "episodes": episodes,
+    }
 
 
 def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
@@ -121,18 +147,9 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     counters = {"step": 0, "low_level_steps": 0, "usage": {}, "wall_time": 0.0, "episodes": 0}
     ckpt = latest_checkpoint(run) if cfg.resume else None
     if ckpt is not None:
-        state = torch.load(ckpt / "agent.pt", weights_only=False)
-        agent.load_state_dict(state["params"])
-        agent.load_optim_state(state["optim"])
-        with open(ckpt / "replay.pkl", "rb") as f:
-            replay = pickle.load(f)
-        rng.bit_generator.state = state["prefill_rng"]
-        torch.set_rng_state(state["torch_rng"])
-        counters = json.loads((ckpt / "counters.json").read_text())
-        metrics.start(keep_rows_upto=counters["step"])
+        replay, counters = _restore(ckpt, agent, rng)
         print(f"resuming {run} from {ckpt.name}")
-    else:
-        metrics.start(keep_rows_upto=None)
+    metrics.start(keep_rows_upto=counters["step"] if ckpt is not None else None)
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(run / "tb"))
@@ -144,13 +161,19 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     if cfg.progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}")
+        bar = tqdm(
+            total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}", mininterval=1.0
+        )
     h = derived.horizon
 
     def every(n: int) -> int:
         return max(h, -(-n // h) * h)
 
-    while step < cfg.total_steps:
+    def out_of_time() -> bool:
+        return cfg.max_minutes is not None and offset + time.perf_counter() - t0 > 60.0 * cfg.max_minutes
+
+    last = step >= cfg.total_steps
+    while not last:
         explore_agent = None if step < dcfg.prefill else agent
         ep, st = run_episode(env, explore_agent, rng, explore=True)
         replay.add(ep)
@@ -166,26 +189,41 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
         if bar is not None:
             bar.update(n)
             bar.set_postfix(success=f"{np.mean([s for _, s in window[-20:]]):.2f}")
-        evaluated = step % every(cfg.eval_every) == 0 or step >= cfg.total_steps
+        last = step >= cfg.total_steps or out_of_time()
+        evaluated = step % every(cfg.eval_every) == 0 or last
         if evaluated or step % every(cfg.log_every) == 0:
             ev = evaluate(agent, eval_env, cfg.eval_episodes) if evaluated else None
             wall = offset + time.perf_counter() - t0
-            row = {"env_steps": step, "low_level_steps": low, "updates": agent.updates, "wall_time": round(wall, 3),
-                   "episodes": episodes, "train_return": float(np.mean([r for r, _ in window])),
-                   "train_success": float(np.mean([s for _, s in window])),
-                   "eval_return": ev["return_mean"] if ev else "", "eval_success": ev["success"] if ev else ""}
+            row = {
+                "env_steps": step,
+                "low_level_steps": low,
+                "updates": agent.updates,
+                "wall_time": round(wall, 3),
+                "episodes": episodes,
+                "train_return": float(np.mean([r for r, _ in window])),
+                "train_success": float(np.mean([s for _, s in window])),
+                "eval_return": ev["return_mean"] if ev else "",
+                "eval_success": ev["success"] if ev else "",
+            }
             row.update({f"usage_{k}": usage.get(k, 0) for k in names})
             metrics.append(row)
-            for k in ("train_return", "train_success", "eval_return", "eval_success"):
-                if row[k] != "":
-                    writer.add_scalar(f"charts/{k}", row[k], step)
-            for k, v in last_train.items():
-                writer.add_scalar(k, v, step)
+            _tensorboard(writer, row, last_train, step)
             window = []
-        if step % every(cfg.checkpoint_every) == 0 or step >= cfg.total_steps:
-            _checkpoint(run, step, agent, replay, rng, {
-                "step": step, "low_level_steps": low, "usage": dict(usage), "episodes": episodes,
-                "wall_time": offset + time.perf_counter() - t0})
+        if step % every(cfg.checkpoint_every) == 0 or last:
+            _checkpoint(
+                run,
+                step,
+                agent,
+                replay,
+                rng,
+                {
+                    "step": step,
+                    "low_level_steps": low,
+                    "usage": dict(usage),
+                    "episodes": episodes,
+                    "wall_time": offset + time.perf_counter() - t0,
+                },
+            )
     if bar is not None:
         bar.close()
     writer.close()
@@ -193,11 +231,37 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
         write_video(agent, cfg, derived, run, step)
 
 
+def _tensorboard(writer, row: dict, train_metrics: dict, step: int) -> None:
+    for k in ("train_return", "train_success", "eval_return", "eval_success"):
+        if row[k] != "":
+            writer.add_scalar(f"charts/{k}", row[k], step)
+    for k, v in train_metrics.items():
+        writer.add_scalar(k, v, step)
+
+
+def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> tuple[EpisodeReplay, dict]:
+    state = torch.load(ckpt / "agent.pt", weights_only=False)
+    agent.load_state_dict(state["params"])
+    agent.load_optim_state(state["optim"])
+    with open(ckpt / "replay.pkl", "rb") as f:
+        replay = pickle.load(f)
+    rng.bit_generator.state = state["prefill_rng"]
+    torch.set_rng_state(state["torch_rng"])
+    return replay, json.loads((ckpt / "counters.json").read_text())
+
+
 def _checkpoint(run: Path, step: int, agent: Dreamer, replay: EpisodeReplay, rng, counters: dict) -> None:
     path = run / "checkpoints" / f"step_{step}"
     path.mkdir(parents=True, exist_ok=True)
-    torch.save({"params": agent.state_dict(), "optim": agent.optim_state(), "prefill_rng": rng.bit_generator.state,
-                "torch_rng": torch.get_rng_state()}, path / "agent.pt")
+    torch.save(
+        {
+            "params": agent.state_dict(),
+            "optim": agent.optim_state(),
+            "prefill_rng": rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        },
+        path / "agent.pt",
+    )
     with open(path / "replay.pkl", "wb") as f:
         pickle.dump(replay, f)
     (path / "counters.json").write_text(json.dumps(counters))
@@ -206,8 +270,14 @@ def _checkpoint(run: Path, step: int, agent: Dreamer, replay: EpisodeReplay, rng
 def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
     import imageio.v2 as imageio
 
-    env = _make_env(cfg, derived, cfg.seed, render_mode="rgb_array_list", render_size=256,
-                    record_every=10 if cfg.control == "primitives" else 1)
+    env = _make_env(
+        cfg,
+        derived,
+        cfg.seed,
+        render_mode="rgb_array_list",
+        render_size=256,
+        record_every=10 if cfg.control == "primitives" else 1,
+    )
     frames: list = []
     _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, frames=frames)
     (run / "videos").mkdir(exist_ok=True)
@@ -217,8 +287,9 @@ def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, s
     return path
 
 
-def evaluate_checkpoint(cfg: TrainConfig, derived: Derived, ckpt: Path, episodes: int, video: bool, run: Path,
-                        env_kwargs: dict) -> dict:
+def evaluate_checkpoint(
+    cfg: TrainConfig, derived: Derived, ckpt: Path, episodes: int, video: bool, run: Path, env_kwargs: dict
+) -> dict:
     env = _make_env(cfg, derived, cfg.seed, **env_kwargs)
     agent = build_agent(cfg, derived, env, cfg.dreamer)
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
