@@ -18,6 +18,18 @@ from raps.suites import available_suites, make_task, suite_tasks  # noqa: E402
 __version__ = "0.1.0"
 
 _ROBOT_SUITES = ("robosuite",)
+_ENV_OPTIONS = frozenset(
+    {
+        "primitive_set",
+        "dummy",
+        "stop_tolerance",
+        "terminate_on_success",
+        "success_check_every",
+        "render_mode",
+        "render_size",
+        "record_every",
+    }
+)
 
 
 def list_tasks(suite: str | None = None) -> list[str]:
@@ -53,6 +65,12 @@ def make(
     """
     if not isinstance(seed, (int,)) or isinstance(seed, bool):
         raise ValueError(f"seed must be an int, got {seed!r}")
+    unknown = sorted(set(kwargs) - _ENV_OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {unknown}; raps.make accepts control, obs, image_size, horizon, robot, "
+            f"seed and {sorted(_ENV_OPTIONS)}"
+        )
     task_kwargs = {}
     if robot is not None:
         if not task.startswith(_ROBOT_SUITES):

@@ -6,15 +6,21 @@ import argparse
 import sys
 from pathlib import Path
 
-BENCHES = ("overhead", "render", "episode", "stop-tolerance", "learning", "all")
+BENCHES = ("overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput", "all")
 
 
 def _demo(args) -> int:
     from raps.demo import DemoConfig, run
 
+    if args.train_steps < 0:
+        raise ValueError(f"--train-steps must be >= 0, got {args.train_steps}")
     run(
         DemoConfig(
-            out=Path(args.out), seeds=args.seeds, video_size=args.video_size, record_every=args.record_every
+            out=Path(args.out),
+            seeds=args.seeds,
+            video_size=args.video_size,
+            record_every=args.record_every,
+            train_steps=args.train_steps,
         )
     )
     return 0
@@ -33,6 +39,10 @@ def _bench(args) -> int:
             episode.run(args.task or "metaworld-drawer-close")
         elif name == "stop-tolerance":
             stop_tolerance.run(args.task or "metaworld-reach")
+        elif name == "dreamer-throughput":
+            from raps.bench import dreamer_throughput
+
+            dreamer_throughput.run(obs=args.obs)
         elif name == "learning":
             from raps.bench import learning
 
@@ -107,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=50,
         help="success probe interval for the overhead benchmark",
     )
+    bench.add_argument("--obs", default="pixels", choices=["pixels", "state"], help="dreamer-throughput: obs")
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
     bench.add_argument("--seeds", type=_positive, default=3, help="learning: seeds per task and control")
     bench.set_defaults(func=_bench)

@@ -115,6 +115,8 @@ def test_horizon_truncates_and_terminate_on_success():
         ({"dummy": "7dof"}, "dummy"),
         ({"stop_tolerance": -0.1}, "stop_tolerance"),
         ({"robot": "Panda"}, "robot= applies"),
+        ({"camera": "top"}, "unknown option.*camera.*stop_tolerance"),
+        ({"render_mode": "human"}, "render_mode='human'.*rgb_array"),
     ],
 )
 def test_bad_make_arguments(kwargs, match):

@@ -14,31 +14,73 @@ from raps.bench.common import append_report
 
 
 def _command(task: str, control: str, seed: int, minutes: float, run: Path) -> list[str]:
-    return [sys.executable, "-m", "raps.cli", "train", "--task", task, "--algo", "sac", "--control", control,
-            "--obs", "state", "--seed", str(seed), "--total-steps", "10000000", "--max-minutes", str(minutes),
-            "--run-dir", str(run), "--force", "--no-progress", "--no-video", "--eval-every",
-            "500" if control == "primitives" else "5000", "--log-every", "250" if control == "primitives" else "2500",
-            "--checkpoint-every", "1000000", "--eval-episodes", "1"]
+    return [
+        sys.executable,
+        "-m",
+        "raps.cli",
+        "train",
+        "--task",
+        task,
+        "--algo",
+        "sac",
+        "--control",
+        control,
+        "--obs",
+        "state",
+        "--seed",
+        str(seed),
+        "--total-steps",
+        "10000000",
+        "--max-minutes",
+        str(minutes),
+        "--run-dir",
+        str(run),
+        "--force",
+        "--no-progress",
+        "--no-video",
+        "--eval-every",
+        "500" if control == "primitives" else "5000",
+        "--log-every",
+        "250" if control == "primitives" else "2500",
+        "--checkpoint-every",
+        "1000000",
+        "--eval-episodes",
+        "1",
+    ]
 
 
-def run(tasks=("metaworld-drawer-close", "metaworld-sweep-into"), seeds=(0, 1, 2), minutes: float = 15.0,
-        out: Path = Path("bench_out/learning"), parallel: int = 2, write: bool = True) -> dict:
+def run(
+    tasks=("metaworld-drawer-close", "metaworld-sweep-into"),
+    seeds=(0, 1, 2),
+    minutes: float = 15.0,
+    out: Path = Path("bench_out/learning"),
+    parallel: int = 2,
+    write: bool = True,
+) -> dict:
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     runs = {}
     for i in range(0, len(jobs), parallel):
         procs = []
-        for task, control, seed in jobs[i:i + parallel]:
+        for task, control, seed in jobs[i : i + parallel]:
             path = out / f"{task}-{control}-s{seed}"
             runs[(task, control, seed)] = path
             path.parent.mkdir(parents=True, exist_ok=True)
             log = open(out / f"{task}-{control}-s{seed}.log", "w")
-            procs.append(subprocess.Popen(_command(task, control, seed, minutes, path), env=env, stdout=log,
-                                          stderr=subprocess.STDOUT))
+            procs.append(
+                subprocess.Popen(
+                    _command(task, control, seed, minutes, path),
+                    env=env,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
+            )
         for p in procs:
             p.wait()
-    lines = ["| task | control | seed | env steps | updates | final eval success | first eval success >= 0.9 at (min) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| task | control | seed | env steps | updates | final eval success | eval success >= 0.9 at (min) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     summary = {}
     for (task, control, seed), path in runs.items():
         rows = [r for r in load_metrics(path) if r["eval_success"] != ""]
@@ -46,14 +88,21 @@ def run(tasks=("metaworld-drawer-close", "metaworld-sweep-into"), seeds=(0, 1, 2
         final = float(rows[-1]["eval_success"]) if rows else float("nan")
         last = load_metrics(path)[-1]
         summary[(task, control, seed)] = (final, hit)
-        lines.append(f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
-                     f"{'-' if hit is None else f'{hit:.1f}'} |")
+        lines.append(
+            f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
+            f"{'-' if hit is None else f'{hit:.1f}'} |"
+        )
     for task in tasks:
-        png = plot_runs([runs[(task, c, s)] for c in ("primitives", "raw") for s in seeds],
-                        Path("docs/plots") / f"learning_{task}.png",
-                        title=f"SAC from state, {task}: primitives vs raw, {minutes:g} min per run")
+        png = plot_runs(
+            [runs[(task, c, s)] for c in ("primitives", "raw") for s in seeds],
+            Path("docs/plots") / f"learning_{task}.png",
+            title=f"SAC from state, {task}: primitives vs raw, {minutes:g} min per run",
+        )
         lines.append(f"\n![{task}](plots/{png.name})")
     if write:
-        append_report(f"Learning: SAC primitives vs raw from state ({minutes:g} min per run, 2-core CPU)",
-                      f"raps bench learning --minutes {minutes:g}", lines)
+        append_report(
+            f"Learning: SAC primitives vs raw from state ({minutes:g} min per run, 2-core CPU)",
+            f"raps bench learning --minutes {minutes:g}",
+            lines,
+        )
     return summary

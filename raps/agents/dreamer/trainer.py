@@ -157,13 +157,7 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     step, low, usage = counters["step"], counters["low_level_steps"], Counter(counters["usage"])
     episodes, t0, offset = counters["episodes"], time.perf_counter(), counters["wall_time"]
     window, last_train = [], {}
-    bar = None
-    if cfg.progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}", mininterval=1.0
-        )
+    bar = _progress_bar(cfg, step)
     h = derived.horizon
 
     def every(n: int) -> int:
@@ -229,6 +223,14 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     writer.close()
     if cfg.video:
         write_video(agent, cfg, derived, run, step)
+
+
+def _progress_bar(cfg: TrainConfig, step: int):
+    if not cfg.progress:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}", mininterval=1.0)
 
 
 def _tensorboard(writer, row: dict, train_metrics: dict, step: int) -> None:

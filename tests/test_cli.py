@@ -1,0 +1,48 @@
+"""The command line: demo end to end (scripted part), plot, tasks, argument errors."""
+
+import csv
+
+from raps.cli import main
+
+
+def test_demo_writes_videos_sheet_and_table(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert (
+        main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--train-steps",
+                "0",
+                "--seeds",
+                "1",
+                "--video-size",
+                "64",
+                "--record-every",
+                "100",
+            ]
+        )
+        == 0
+    )
+    assert len(list(out.glob("metaworld-*.mp4"))) == 6
+    assert (out / "contact_sheet.png").stat().st_size > 0 and (out / "success.png").exists()
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    assert "success" in capsys.readouterr().out
+
+
+def test_tasks_lists_fifty_metaworld(capsys):
+    assert main(["tasks", "--suite", "metaworld"]) == 0
+    assert len(capsys.readouterr().out.split()) == 50
+
+
+def test_unknown_suite_is_an_error(capsys):
+    assert main(["tasks", "--suite", "atari"]) == 2
+    assert "not available" in capsys.readouterr().err
+
+
+def test_plot_rejects_missing_run(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "none")]) == 2
+    assert "no metrics.csv" in capsys.readouterr().err
