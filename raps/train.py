@@ -140,6 +140,21 @@ def derive(cfg: TrainConfig) -> Derived:
     return Derived(horizon, float(gamma), int(image), n_envs, quantum, device)
 
 
+def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
+    """The training/eval environment a config describes."""
+    import raps
+
+    return raps.make(
+        cfg.task,
+        control=cfg.control,
+        obs=cfg.obs,
+        image_size=derived.image_size,
+        horizon=cfg.horizon,
+        seed=seed,
+        **env_kwargs,
+    )
+
+
 def default_run_dir(cfg: TrainConfig) -> Path:
     return Path("runs") / f"{cfg.task}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}"
 

@@ -14,30 +14,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
-import raps
+from raps.agents.common import save_video, summarize, video_env_kwargs
 from raps.agents.sb3 import make_ppo, make_sac
-from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, rng_state, set_rng_state
+from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, make_env, rng_state, set_rng_state
 
 
 def make_vec_env(cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, **env_kwargs):
     """DummyVecEnv of `n_envs` RapsEnvs (+ frame stack for pixels). On 2 cores a subprocess per env
     costs more than it saves; the sim step itself releases nothing to overlap."""
 
-    def factory(i: int):
-        def make():
-            return raps.make(
-                cfg.task,
-                control=cfg.control,
-                obs=cfg.obs,
-                image_size=derived.image_size,
-                horizon=cfg.horizon,
-                seed=seed,
-                **env_kwargs,
-            )
-
-        return make
-
-    venv = DummyVecEnv([factory(i) for i in range(n_envs)])
+    venv = DummyVecEnv([lambda: make_env(cfg, derived, seed, **env_kwargs) for _ in range(n_envs)])
     if cfg.obs == "pixels" and cfg.frame_stack > 1:
         venv = VecFrameStack(venv, cfg.frame_stack)
     return venv
@@ -45,7 +31,7 @@ def make_vec_env(cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, **e
 
 def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
     """Deterministic-policy episodes on `venv` (one env). Returns return/success stats and usage."""
-    returns, successes, usage, unique = [], [], Counter(), []
+    results = []
     for _ in range(episodes):
         obs = venv.reset()
         done, ret, success, used = False, 0.0, False, []
@@ -58,18 +44,8 @@ def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
             done = bool(dones[0])
             if frames is not None:
                 frames += _base_env(venv).render()
-        returns.append(ret)
-        successes.append(success)
-        usage.update(used)
-        unique.append(len(set(used)))
-    return {
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
-        "success": float(np.mean(successes)),
-        "usage": dict(usage),
-        "unique_per_episode": float(np.mean(unique)),
-        "episodes": episodes,
-    }
+        results.append((ret, success, used))
+    return summarize(results)
 
 
 def _base_env(venv):
@@ -277,22 +253,8 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
 
 
 def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
-    import imageio.v2 as imageio
-
-    video_venv = make_vec_env(
-        cfg,
-        derived,
-        1,
-        cfg.seed,
-        render_mode="rgb_array_list",
-        render_size=256,
-        record_every=10 if cfg.control == "primitives" else 1,
-    )
+    video_venv = make_vec_env(cfg, derived, 1, cfg.seed, **video_env_kwargs(cfg.control))
     frames: list = []
     stats = evaluate(model, video_venv, 1, frames=frames)
     video_venv.close()
-    (run / "videos").mkdir(exist_ok=True)
-    path = run / "videos" / f"eval_step_{step}.mp4"
-    imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
-    print(f"eval video: {path} (success {stats['success']:.0f})")
-    return path
+    return save_video(frames, run, step, stats["success"])

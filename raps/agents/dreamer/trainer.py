@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import raps
+from raps.agents.common import save_video, summarize, video_env_kwargs
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
-from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint
+from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, make_env
 
 
 class EpisodeReplay:
@@ -39,18 +39,6 @@ class EpisodeReplay:
             for k in out:
                 out[k].append(ep[k][start : start + length])
         return {k: np.stack(v) for k, v in out.items()}
-
-
-def _make_env(cfg: TrainConfig, derived: Derived, seed: int, **kw):
-    return raps.make(
-        cfg.task,
-        control=cfg.control,
-        obs=cfg.obs,
-        image_size=derived.image_size,
-        horizon=cfg.horizon,
-        seed=seed,
-        **kw,
-    )
 
 
 def build_agent(cfg: TrainConfig, derived: Derived, env, dcfg: DreamerConfig) -> Dreamer:
@@ -117,28 +105,18 @@ def _to_torch(batch: dict, device: str) -> dict:
 
 
 def evaluate(agent: Dreamer, env, episodes: int) -> dict:
-    rets, succ, usage, unique = [], [], Counter(), []
+    results = []
     for _ in range(episodes):
         _, st = run_episode(env, agent, np.random.default_rng(0), explore=False)
-        rets.append(st["return"])
-        succ.append(st["success"])
-        usage.update(st["usage"])
-        unique.append(len(set(st["usage"])))
-    return {
-        "return_mean": float(np.mean(rets)),
-        "return_std": float(np.std(rets)),
-        "success": float(np.mean(succ)),
-        "usage": dict(usage),
-        "unique_per_episode": float(np.mean(unique)),
-        "episodes": episodes,
-    }
+        results.append((st["return"], st["success"], st["usage"]))
+    return summarize(results)
 
 
 def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
     dcfg = dcfg or cfg.dreamer
     torch.manual_seed(cfg.seed)
-    env = _make_env(cfg, derived, cfg.seed)
-    eval_env = _make_env(cfg, derived, cfg.seed)
+    env = make_env(cfg, derived, cfg.seed)
+    eval_env = make_env(cfg, derived, cfg.seed)
     agent = build_agent(cfg, derived, env, dcfg)
     names = [p.name for p in env.unwrapped.primitives] or ["raw"]
     metrics = MetricsLog(run / "metrics.csv", names)
@@ -270,29 +248,16 @@ def _checkpoint(run: Path, step: int, agent: Dreamer, replay: EpisodeReplay, rng
 
 
 def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
-    import imageio.v2 as imageio
-
-    env = _make_env(
-        cfg,
-        derived,
-        cfg.seed,
-        render_mode="rgb_array_list",
-        render_size=256,
-        record_every=10 if cfg.control == "primitives" else 1,
-    )
+    env = make_env(cfg, derived, cfg.seed, **video_env_kwargs(cfg.control))
     frames: list = []
     _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, frames=frames)
-    (run / "videos").mkdir(exist_ok=True)
-    path = run / "videos" / f"eval_step_{step}.mp4"
-    imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
-    print(f"eval video: {path} (success {st['success']:.0f})")
-    return path
+    return save_video(frames, run, step, st["success"])
 
 
 def evaluate_checkpoint(
     cfg: TrainConfig, derived: Derived, ckpt: Path, episodes: int, video: bool, run: Path, env_kwargs: dict
 ) -> dict:
-    env = _make_env(cfg, derived, cfg.seed, **env_kwargs)
+    env = make_env(cfg, derived, cfg.seed, **env_kwargs)
     agent = build_agent(cfg, derived, env, cfg.dreamer)
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
     stats = evaluate(agent, env, episodes)
