@@ -132,7 +132,7 @@ def derive(cfg: TrainConfig) -> Derived:
         else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
     )
     image = cfg.image_size or (84 if cfg.algo == "ppo" else 64)
-    n_envs = cfg.ppo.n_envs if cfg.algo == "ppo" else 1  # Dreamer collects whole episodes from one env
+    n_envs = {"ppo": cfg.ppo.n_envs, "dreamer": cfg.dreamer.n_envs}.get(cfg.algo, 1)
     quantum = horizon * n_envs
     if cfg.algo == "ppo":
         quantum = math.lcm(quantum, cfg.ppo.n_steps * n_envs)

@@ -42,6 +42,7 @@ def tiny(run_dir, algo, control, total=40, **kw):
             batch_size=4,
             batch_length=kw.pop("batch_length", None),
             prefill=10,
+            n_envs=2,
         ),
         **kw,
     )

@@ -61,6 +61,8 @@ class DreamerConfig:
     """Gradient updates per training phase."""
     explore_p_random: float = 0.3
     explore_arg_noise: float = 0.3
+    n_envs: int = 10
+    """Environments collected in lockstep with batched policy calls (the paper: 10; Kitchen 5)."""
 
 
 class Dreamer(nn.Module):

@@ -64,40 +64,57 @@ def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[in
     return dcfg.batch_size or 50, dcfg.batch_length or 50
 
 
+def run_episodes(
+    envs: list, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None
+) -> list[tuple[dict, dict]]:
+    """One episode in each env, in lockstep with one batched policy call per step (an env that is done
+    waits for the others). agent None = uniform random actions from `rng`.
+    Returns [(episode arrays, stats)] in env order."""
+    a_dim = envs[0].action_space.shape[0]
+    obs = [env.reset()[0] for env in envs]
+    eps = [
+        {"obs": [o], "action": [np.zeros(a_dim, np.float32)], "reward": [0.0], "discount": [1.0]} for o in obs
+    ]
+    stats = [{"return": 0.0, "success": False, "usage": [], "low_level_steps": 0} for _ in envs]
+    done = [False] * len(envs)
+    state = prev = None
+    while not all(done):
+        if agent is None:
+            actions = rng.uniform(-1, 1, (len(envs), a_dim)).astype(np.float32)
+        else:
+            actions, state, prev = agent.act(np.stack(obs), state, prev, explore)
+            actions = actions.astype(np.float32)
+        for i, env in enumerate(envs):
+            if done[i]:
+                continue
+            obs[i], reward, terminated, truncated, info = env.step(actions[i])
+            done[i] = terminated or truncated
+            ep, st = eps[i], stats[i]
+            ep["obs"].append(obs[i])
+            ep["action"].append(actions[i])
+            ep["reward"].append(float(reward))
+            # Truncation counts as the end for imagination: the discount head learns where episodes stop.
+            ep["discount"].append(0.0 if done[i] else 1.0)
+            st["return"] += reward
+            st["success"] = st["success"] or bool(info["success"])
+            st["usage"].append(info["primitive"])
+            st["low_level_steps"] += int(info["low_level_steps"])
+            if frames is not None and i == 0:
+                frames += env.render()
+    out = []
+    for ep, st in zip(eps, stats):
+        arrays = {
+            k: np.asarray(v, dtype=np.uint8 if k == "obs" and v[0].dtype == np.uint8 else np.float32)
+            for k, v in ep.items()
+        }
+        out.append((arrays, st))
+    return out
+
+
 def run_episode(
     env, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None
 ):
-    """One episode; agent None = uniform random actions from `rng`. Returns (episode arrays, stats)."""
-    obs, _ = env.reset()
-    a_dim = env.action_space.shape[0]
-    ep = {"obs": [obs], "action": [np.zeros(a_dim, np.float32)], "reward": [0.0], "discount": [1.0]}
-    state = prev = None
-    ret, success, usage, low = 0.0, False, [], 0
-    done = False
-    while not done:
-        if agent is None:
-            action = rng.uniform(-1, 1, a_dim).astype(np.float32)
-        else:
-            a, state, prev = agent.act(obs[None], state, prev, explore)
-            action = a[0].astype(np.float32)
-        obs, reward, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-        ep["obs"].append(obs)
-        ep["action"].append(action)
-        ep["reward"].append(float(reward))
-        # Truncation counts as the end for imagination: the discount head learns where episodes stop.
-        ep["discount"].append(0.0 if done else 1.0)
-        ret += reward
-        success = success or bool(info["success"])
-        usage.append(info["primitive"])
-        low += int(info["low_level_steps"])
-        if frames is not None:
-            frames += env.render()
-    arrays = {
-        k: np.asarray(v, dtype=np.uint8 if k == "obs" and v[0].dtype == np.uint8 else np.float32)
-        for k, v in ep.items()
-    }
-    return arrays, {"return": ret, "success": success, "usage": usage, "low_level_steps": low}
+    return run_episodes([env], agent, rng, explore, frames)[0]
 
 
 def _to_torch(batch: dict, device: str) -> dict:
@@ -115,7 +132,8 @@ def evaluate(agent: Dreamer, env, episodes: int) -> dict:
 def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
     dcfg = dcfg or cfg.dreamer
     torch.manual_seed(cfg.seed)
-    env = make_env(cfg, derived, cfg.seed)
+    envs = [make_env(cfg, derived, cfg.seed) for _ in range(dcfg.n_envs)]
+    env = envs[0]
     eval_env = make_env(cfg, derived, cfg.seed)
     agent = build_agent(cfg, derived, env, dcfg)
     names = [p.name for p in env.unwrapped.primitives] or ["raw"]
@@ -138,23 +156,21 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     bar = _progress_bar(cfg, step)
     h = derived.horizon
 
-    def every(n: int) -> int:
-        return max(h, -(-n // h) * h)
-
     def out_of_time() -> bool:
         return cfg.max_minutes is not None and offset + time.perf_counter() - t0 > 60.0 * cfg.max_minutes
 
     last = step >= cfg.total_steps
     while not last:
         explore_agent = None if step < dcfg.prefill else agent
-        ep, st = run_episode(env, explore_agent, rng, explore=True)
-        replay.add(ep)
-        n = len(ep["reward"]) - 1
-        prev_step, step = step, step + n
-        low += st["low_level_steps"]
-        usage.update(st["usage"])
-        episodes += 1
-        window.append((st["return"], st["success"]))
+        prev_step = step
+        for ep, st in run_episodes(envs, explore_agent, rng, explore=True):
+            replay.add(ep)
+            step += len(ep["reward"]) - 1
+            low += st["low_level_steps"]
+            usage.update(st["usage"])
+            episodes += 1
+            window.append((st["return"], st["success"]))
+        n = step - prev_step
         if step >= dcfg.prefill:
             for _ in range((step // dcfg.train_every - prev_step // dcfg.train_every) * dcfg.train_steps):
                 last_train = agent.train_step(_to_torch(replay.sample(batch, length), derived.device))
@@ -162,8 +178,8 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
             bar.update(n)
             bar.set_postfix(success=f"{np.mean([s for _, s in window[-20:]]):.2f}")
         last = step >= cfg.total_steps or out_of_time()
-        evaluated = step % every(cfg.eval_every) == 0 or last
-        if evaluated or step % every(cfg.log_every) == 0:
+        evaluated = _crossed(cfg.eval_every, h, prev_step, step) or last
+        if evaluated or _crossed(cfg.log_every, h, prev_step, step):
             ev = evaluate(agent, eval_env, cfg.eval_episodes) if evaluated else None
             wall = offset + time.perf_counter() - t0
             row = {
@@ -181,7 +197,7 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
             metrics.append(row)
             _tensorboard(writer, row, last_train, step)
             window = []
-        if step % every(cfg.checkpoint_every) == 0 or last:
+        if _crossed(cfg.checkpoint_every, h, prev_step, step) or last:
             _checkpoint(
                 run,
                 step,
@@ -201,6 +217,12 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     writer.close()
     if cfg.video:
         write_video(agent, cfg, derived, run, step)
+
+
+def _crossed(period: int, horizon: int, before: int, after: int) -> bool:
+    """Whether a collection round took the step count past a multiple of `period` (in whole episodes)."""
+    every = max(horizon, -(-period // horizon) * horizon)
+    return after // every > before // every
 
 
 def _progress_bar(cfg: TrainConfig, step: int):
