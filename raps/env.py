@@ -97,7 +97,8 @@ class RapsEnv(gym.Env):
         )
         self._frames: list[np.ndarray] = []
         self._t = 0
-        self._completed: set[str] = set()
+        self._completed: set[str] = set()  # this episode's completed subtasks (multi-task)
+        self._reached: set[str] = set()  # subtasks seen complete during the current step
         self._bad_qacc = 0
 
     # ---- public helpers of the contract ----------------------------------------------------------
@@ -117,7 +118,7 @@ class RapsEnv(gym.Env):
         super().reset(seed=seed)
         self.task.reset()
         self._t = 0
-        self._completed = set()
+        self._completed, self._reached = set(), set()
         self._bad_qacc = self._qacc_warnings()
         self._frames = []
         if self.render_mode == "rgb_array_list":
@@ -181,8 +182,10 @@ class RapsEnv(gym.Env):
         self._t += 1
         subtasks = self.task.subtasks
         if subtasks:
-            newly = self._completed_now() - self._completed
+            # Subtasks count once they were complete at any probed step of this primitive, or now.
+            newly = (self._reached | set(self.task.completed())) - self._completed
             self._completed |= newly
+            self._reached = set()
             reward = float(len(newly))
             info["completed_tasks"] = sorted(self._completed)
             success = len(self._completed) == len(subtasks)
@@ -198,12 +201,9 @@ class RapsEnv(gym.Env):
             self._record()
         return self._observe(), reward, terminated, bool(truncated and not terminated), info
 
-    def _completed_now(self) -> set[str]:
-        return set(self.task.completed())
-
     def _probe(self) -> bool:
         if self.task.subtasks:
-            self._completed |= self._completed_now() - self._completed
+            self._reached |= self.task.completed()
             return False
         return self.task.success()
 
