@@ -20,4 +20,4 @@ python3 -m venv "$VENV"
 if ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
   "$VENV/bin/python" -m pip install -q "torch==2.13.0"
 fi
-"$VENV/bin/python" -m pip install -q -e ".[rl,dev]"
+"$VENV/bin/python" -m pip install -q -e ".[rl,kitchen,dev]"

@@ -39,6 +39,8 @@ class MocapArmConfig:
     mocap_high: tuple[float, float, float]
     #: Share of a phase's steps spent travelling; the rest lets the hand settle on the target.
     reach_fraction: float = 0.6
+    #: Whether `mocap_low/high` bound the mocap body ("hand") or the end-effector point ("ee").
+    bounds_frame: str = "hand"
 
 
 class MocapArm:
@@ -97,8 +99,13 @@ class MocapArm:
         # The mocap bounds limit the hand body; the end-effector point hangs below it, so its
         # workspace is the same box shifted by the hand-to-fingertips offset.
         ee_from_mocap = self.ee_pos() - (self.data.xpos[self._hand_id] + self._offset)
-        self.workspace_low = self.mocap_low + ee_from_mocap
-        self.workspace_high = self.mocap_high + ee_from_mocap
+        bounds = np.array(self.config.mocap_low), np.array(self.config.mocap_high)
+        if self.config.bounds_frame == "ee":
+            self.workspace_low, self.workspace_high = bounds
+            self.mocap_low, self.mocap_high = bounds[0] - ee_from_mocap, bounds[1] - ee_from_mocap
+        else:
+            self.mocap_low, self.mocap_high = bounds
+            self.workspace_low, self.workspace_high = bounds[0] + ee_from_mocap, bounds[1] + ee_from_mocap
         ctrl = self.data.ctrl[self._grip_act_ids]
         span = self._grip_closed - self._grip_open
         self.gripper_cmd = float(np.clip(np.mean(2.0 * (ctrl - self._grip_open) / span - 1.0), -1.0, 1.0))

@@ -26,6 +26,7 @@ class SuiteEntry:
 
 SUITES: dict[str, SuiteEntry] = {
     "metaworld": SuiteEntry("raps.suites.metaworld", "MetaworldTask", None),
+    "kitchen": SuiteEntry("raps.suites.kitchen", "KitchenTask", "kitchen"),
 }
 
 

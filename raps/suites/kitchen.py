@@ -1,0 +1,219 @@
+"""Franka Kitchen (gymnasium-robotics' D4RL/adept scene) with end-effector control through a mocap weld.
+
+The shipped model drives the arm with joint position servos and has no mocap body. At load time we
+compile our own copy of the scene with `mujoco.MjSpec` (installed files are never edited): a mocap body
+welded to the hand (`panda0_link7`, weld data set explicitly: anchor 0, identity relative pose, the
+mocap placed at the hand's initial pose), gravity compensation on the arm links, and the seven arm
+servos' gains set to zero so they do not fight the weld; the two finger servos stay and form the gripper.
+
+Tasks: `kitchen-<subtask>` for the seven subtasks (single task: sparse reward, horizon 5) and
+`kitchen-multitask-1/2` (+1 per newly completed subtask, max 4, horizon 15). Success of a subtask: the
+L2 distance between its object joint state and its goal is < 0.3 (the paper's rule); the joint indices
+and goal values are gymnasium-robotics' `OBS_ELEMENT_INDICES` / `OBS_ELEMENT_GOALS`, read from the
+installed package. The initial state is the scene's own (`KitchenEnv`'s init_qpos), without the
+observation and object noise that gymnasium-robotics adds, so resets are deterministic.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from functools import cache
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from raps.arms.mocap import MocapArm, MocapArmConfig
+from raps.arms.rotations import normalize, quat_mul, rpy_quat
+from raps.render import CameraSpec
+from raps.suites.base import SuiteDefaults, Task
+
+if (
+    importlib.util.find_spec("gymnasium_robotics") is None
+):  # the suite registry turns this into an install hint
+    raise ImportError("gymnasium_robotics is not installed", name="gymnasium_robotics")
+
+PRIMITIVES = (
+    "grasp",
+    "release",
+    "lift",
+    "drop",
+    "push",
+    "pull",
+    "shift_right",
+    "shift_left",
+    "move_delta_ee_pose",
+    "x_twist",
+    "y_twist",
+    "angled_forward_grasp",
+)
+#: Low-level steps (one mocap update + one 2 ms `mj_step` each): the original code's Kitchen numbers.
+LOW_LEVEL_STEPS = {
+    "grasp": 200,
+    "release": 200,
+    "lift": 300,
+    "drop": 300,
+    "push": 300,
+    "pull": 300,
+    "shift_right": 300,
+    "shift_left": 300,
+    "move_delta_ee_pose": 300,
+    "x_twist": 300,
+    "y_twist": 300,
+    "angled_forward_grasp": 1100,
+    "top_z_grasp": 250,
+    "top_grasp": 1500,
+}
+#: The paper's Kitchen camera.
+CAMERA = CameraSpec(lookat=(-0.2, 0.5, 2.0), distance=2.2, azimuth=70.0, elevation=-35.0)
+#: The original workspace clip for the hand target (world frame, m).
+WORKSPACE = ((-0.9, 0.0, 1.5), (0.7, 1.5, 3.25))
+
+SUBTASKS = {
+    "slide-cabinet": "slide cabinet",
+    "microwave": "microwave",
+    "kettle": "kettle",
+    "hinge-cabinet": "hinge cabinet",
+    "top-left-burner": "top burner",
+    "bottom-left-burner": "bottom burner",
+    "light-switch": "light switch",
+}
+MULTITASKS = {
+    "multitask-1": ("microwave", "kettle", "light-switch", "top-left-burner"),
+    "multitask-2": ("hinge-cabinet", "slide-cabinet", "bottom-left-burner", "light-switch"),
+}
+SUCCESS_THRESHOLD = 0.3
+#: Raw control: per step, at most this hand translation (m) and rotation (rad); 40 sim steps per action.
+RAW_POS_SCALE, RAW_ROT_SCALE, RAW_FRAME_SKIP = 0.02, 0.05, 40
+
+
+def defaults(horizon: int) -> SuiteDefaults:
+    return SuiteDefaults(
+        primitive_set=PRIMITIVES,
+        low_level_steps=LOW_LEVEL_STEPS,
+        move_range=0.5,
+        horizon=horizon,
+        raw_horizon=280,
+        camera=CAMERA,
+    )
+
+
+def task_names() -> list[str]:
+    return [*SUBTASKS, *MULTITASKS]
+
+
+@cache
+def _scene() -> tuple[str, np.ndarray, dict, dict]:
+    import gymnasium_robotics
+    from gymnasium_robotics.envs.franka_kitchen import kitchen_env
+
+    path = os.path.join(
+        os.path.dirname(gymnasium_robotics.__file__),
+        "envs/assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml",
+    )
+    init = np.array(kitchen_env.KitchenEnv().robot_env.init_qpos, dtype=np.float64)
+    return path, init, kitchen_env.OBS_ELEMENT_INDICES, kitchen_env.OBS_ELEMENT_GOALS
+
+
+def build_model() -> tuple[mujoco.MjModel, np.ndarray]:
+    """The kitchen scene with the mocap weld (see the module docstring) and the initial qpos."""
+    path, init, _, _ = _scene()
+    spec = mujoco.MjSpec.from_file(path)
+    probe = spec.compile()
+    data = mujoco.MjData(probe)
+    data.qpos[:] = init
+    mujoco.mj_forward(probe, data)
+    hand = probe.body("panda0_link7").id
+    for actuator in spec.actuators[:7]:  # the arm servos; the finger servos stay
+        actuator.gainprm[0] = 0.0
+        actuator.biasprm[1] = 0.0
+        actuator.biasprm[2] = 0.0
+    for body in spec.bodies:
+        if body.name.startswith("panda0_"):
+            body.gravcomp = 1.0
+    spec.worldbody.add_body(name="raps_mocap", mocap=True, pos=data.xpos[hand], quat=data.xquat[hand])
+    weld = spec.add_equality(
+        name="raps_weld",
+        type=mujoco.mjtEq.mjEQ_WELD,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        name1="raps_mocap",
+        name2="panda0_link7",
+    )
+    # torquescale 5 (as Meta-World's weld): with 1 the hand lags its orientation target by ~10 degrees.
+    weld.data[:] = np.array([0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 5.0])
+    return spec.compile(), init
+
+
+FRANKA = MocapArmConfig(
+    mocap_body="raps_mocap",
+    hand_body="panda0_link7",
+    ee_sites=("end_effector",),
+    gripper_actuators=("r_gripper_finger_joint", "l_gripper_finger_joint"),
+    gripper_open_ctrl=(0.04, 0.04),
+    gripper_closed_ctrl=(0.0, 0.0),
+    finger_bodies=("panda0_leftfinger", "panda0_rightfinger"),
+    finger_open_distance=0.08,
+    mocap_low=WORKSPACE[0],
+    mocap_high=WORKSPACE[1],
+    bounds_frame="ee",
+)
+
+
+class KitchenTask(Task):
+    def __init__(self, name: str, seed: int = 0):
+        if name not in task_names():
+            raise ValueError(f"unknown Kitchen task {name!r}; known: {task_names()}")
+        self.name = name
+        self.subtasks = MULTITASKS.get(name, ())
+        self._targets = self.subtasks or (name,)
+        self.defaults = defaults(15 if self.subtasks else 5)
+        self.model, self._init_qpos = build_model()
+        self.data = mujoco.MjData(self.model)
+        self.arm = MocapArm(self.model, self.data, FRANKA)
+        _, _, indices, goals = _scene()
+        self._goal = {
+            t: (np.asarray(indices[SUBTASKS[t]]), np.asarray(goals[SUBTASKS[t]])) for t in self._targets
+        }
+        self.raw_action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
+        self.state_space = spaces.Box(-np.inf, np.inf, (3 + self.model.nq + 9,), np.float32)
+        self.raw_low_level_steps = RAW_FRAME_SKIP
+        self._hand = self.model.body("panda0_link7").id
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self._init_qpos
+        mujoco.mj_forward(self.model, self.data)
+        self.data.mocap_pos[0] = self.data.xpos[self._hand]
+        self.data.mocap_quat[0] = self.data.xquat[self._hand]
+        self.arm.set_gripper(-1.0)
+        self.arm.reset()
+
+    def state(self) -> np.ndarray:
+        """End-effector position, all joint positions (robot 9 + objects), robot joint velocities."""
+        mujoco.mj_forward(self.model, self.data)
+        return np.concatenate([self.arm.ee_pos(), self.data.qpos, self.data.qvel[:9]]).astype(np.float32)
+
+    def distance(self, target: str) -> float:
+        idx, goal = self._goal[target]
+        return float(np.linalg.norm(self.data.qpos[idx] - goal))
+
+    def completed(self) -> frozenset[str]:
+        return frozenset(t for t in self._targets if self.distance(t) < SUCCESS_THRESHOLD)
+
+    def success(self) -> bool:
+        return len(self.completed()) == len(self._targets)
+
+    def raw_step(self, action: np.ndarray) -> bool:
+        """7-D end-effector delta (dx, dy, dz, droll, dpitch, dyaw in the world frame) + gripper."""
+        d = self.data
+        d.mocap_pos[0] = np.clip(
+            d.mocap_pos[0] + RAW_POS_SCALE * action[:3], self.arm.mocap_low, self.arm.mocap_high
+        )
+        d.mocap_quat[0] = normalize(quat_mul(rpy_quat(*(RAW_ROT_SCALE * action[3:6])), d.mocap_quat[0]))
+        self.arm.set_gripper(float(action[6]))
+        done = set()
+        for _ in range(RAW_FRAME_SKIP):
+            mujoco.mj_step(self.model, d)
+        done |= self.completed()
+        return len(done) == len(self._targets)
