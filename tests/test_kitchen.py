@@ -96,3 +96,16 @@ def test_every_task_resets_and_steps(task):
     raw = raps.make(task, obs="state", control="raw")
     _, _, _, _, info = raw.step(np.zeros(7, np.float32))
     assert info["low_level_steps"] == 40
+
+
+@pytest.mark.parametrize("task", ["kitchen-slide-cabinet", "kitchen-light-switch"])
+def test_scripted_kitchen_solutions(task):
+    from raps.scripted.metaworld import run_solution
+
+    # The Kitchen scene has no initial-state randomization: three seeds check that nothing varies.
+    wins = 0
+    for seed in range(3):
+        success, used, _ = run_solution(raps.make(task, obs="state", seed=seed), task)
+        assert used <= 5
+        wins += success
+    assert wins == 3

@@ -118,11 +118,14 @@ SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
 
 def run_solution(env, task_id: str) -> tuple[bool, int, list[str]]:
     """Run the scripted solution on a reset env; returns (success at any step, primitives used, names)."""
-    if task_id not in SOLUTIONS:
-        raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(SOLUTIONS)}")
+    from raps.scripted import kitchen
+
+    solutions = {**SOLUTIONS, **kitchen.SOLUTIONS}
+    if task_id not in solutions:
+        raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(solutions)}")
     u = env.unwrapped
     success, used, names = False, 0, []
-    for action in SOLUTIONS[task_id](u):
+    for action in solutions[task_id](u):
         _, _, terminated, truncated, info = env.step(action)
         used += 1
         names.append(info["primitive"])
