@@ -98,7 +98,7 @@ def test_every_task_resets_and_steps(task):
     assert info["low_level_steps"] == 40
 
 
-@pytest.mark.parametrize("task", ["kitchen-slide-cabinet", "kitchen-light-switch"])
+@pytest.mark.parametrize("task", ["kitchen-slide-cabinet", "kitchen-light-switch", "kitchen-microwave"])
 def test_scripted_kitchen_solutions(task):
     from raps.scripted.metaworld import run_solution
 

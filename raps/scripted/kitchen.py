@@ -1,6 +1,8 @@
 """Scripted primitive solutions of Kitchen subtasks (privileged site positions pick the args).
 
-Done so far: slide-cabinet and light-switch. The other five subtasks and the multi-task envs are open.
+Done so far: slide-cabinet, light-switch and microwave. Kettle, hinge-cabinet and the two burners,
+and the multi-task envs, are open (pushing a burner knob turns it < 0.1 rad; pulling the hinge door by
+its handle opens it ~0.5 of the 1.15 rad needed).
 """
 
 from __future__ import annotations
@@ -38,7 +40,17 @@ def light_switch(env: RapsEnv) -> Iterator[np.ndarray]:
     yield env.encode_action("shift_left", 0.25)
 
 
+def microwave(env: RapsEnv) -> Iterator[np.ndarray]:
+    # Grip the handle, then swing the door open along its arc (back and to the left).
+    handle = _site(env, "microhandle_site")
+    yield _goto(env, handle + [0.0, -0.15, 0.0])
+    yield _goto(env, handle)
+    yield env.encode_action("grasp", 1.0)
+    yield env.encode_action("move_delta_ee_pose", -0.25, -0.25, 0.0)
+
+
 SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
     "kitchen-slide-cabinet": slide_cabinet,
     "kitchen-light-switch": light_switch,
+    "kitchen-microwave": microwave,
 }
