@@ -16,7 +16,14 @@ import imageio.v2 as imageio
 import numpy as np
 
 import raps
-from raps.scripted.metaworld import SOLUTIONS, run_solution
+from raps.scripted import kitchen, metaworld
+from raps.scripted.metaworld import run_solution
+
+#: Every scripted solution the demo shows: the paper's six Meta-World tasks and the Kitchen subtasks
+#: scripted so far (the Kitchen ones only when gymnasium-robotics is installed).
+SOLUTIONS = dict(metaworld.SOLUTIONS)
+if "kitchen" in raps.suites.available_suites():
+    SOLUTIONS.update(kitchen.SOLUTIONS)
 
 
 @dataclass
@@ -150,12 +157,12 @@ def _plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 3))
-    names = [r["task"].removeprefix("metaworld-") for r in rows]
+    fig, ax = plt.subplots(figsize=(9, 3.4))
+    names = [r["task"].replace("metaworld-", "mw-") for r in rows]
     ax.bar(names, [r["success"] for r in rows], color="tab:green")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
-    ax.set_title(f"Scripted primitive solutions, Meta-World ({rows[0]['seeds']} seeds each)")
+    ax.set_title(f"Scripted primitive solutions ({rows[0]['seeds']} seeds each)")
     ax.tick_params(axis="x", rotation=20)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -25,11 +25,11 @@ def test_demo_writes_videos_sheet_and_table(tmp_path, capsys):
         )
         == 0
     )
-    assert len(list(out.glob("metaworld-*.mp4"))) == 6
+    assert len(list(out.glob("metaworld-*.mp4"))) == 6 and len(list(out.glob("kitchen-*.mp4"))) == 3
     assert (out / "contact_sheet.png").stat().st_size > 0 and (out / "success.png").exists()
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 6 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    assert len(rows) == 9 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
     assert "success" in capsys.readouterr().out
 
 
