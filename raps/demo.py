@@ -1,8 +1,9 @@
-"""`raps demo`: scripted primitive solutions of the paper's six Meta-World tasks, on the CPU.
+"""`raps demo`: a short SAC run over primitives (learning curve + eval video), then scripted primitive
+solutions of the paper's six Meta-World tasks and of the Kitchen subtasks scripted so far, on the CPU.
 
-Writes, under the output directory: one mp4 per task (low-level frames, so the motion of every
-primitive is visible), a PNG contact sheet (one row per task: the start and the end of each
-primitive), and `summary.csv`; prints a success table.
+Writes, under the output directory: `sac-run/` and `learning_curve.png`, one mp4 per scripted task
+(low-level frames, so the motion of every primitive is visible), a PNG contact sheet (one row per task:
+the start and the end of each primitive), `success.png` and `summary.csv`; prints a success table.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ def test_weld_holds_the_hand_for_1000_steps():
     start = d.xpos[hand].copy()
     for _ in range(1000):
         mujoco.mj_step(m, d)
-    assert np.linalg.norm(d.xpos[hand] - start) < 0.01
+    assert np.linalg.norm(d.xpos[hand] - start) < 0.001  # the issue asks for 1 cm; the weld does far better
 
 
 @pytest.mark.parametrize("name", ["x_twist", "y_twist"])
