@@ -98,14 +98,48 @@ def test_every_task_resets_and_steps(task):
     assert info["low_level_steps"] == 40
 
 
-@pytest.mark.parametrize("task", ["kitchen-slide-cabinet", "kitchen-light-switch", "kitchen-microwave"])
-def test_scripted_kitchen_solutions(task):
-    from raps.scripted.metaworld import run_solution
+SINGLE = [t for t in TASKS if "multitask" not in t]
 
-    # The Kitchen scene has no initial-state randomization: three seeds check that nothing varies.
-    wins = 0
-    for seed in range(3):
-        success, used, _ = run_solution(raps.make(task, obs="state", seed=seed), task)
-        assert used <= 5
-        wins += success
-    assert wins == 3
+
+def _scripted_runs(task: str, seeds: int = 20):
+    """(success at any step, primitives used, episode return) of the scripted solution per seed."""
+    from raps.scripted.kitchen import SOLUTIONS, perturb_start
+
+    env = raps.make(task, obs="state")  # one env, re-reset per seed (resets are tested deterministic)
+    for seed in range(seeds):
+        env.reset(seed=seed)
+        perturb_start(env.unwrapped, seed)
+        success, used, ret = False, 0, 0.0
+        for action in SOLUTIONS[task](env.unwrapped):
+            _, reward, terminated, truncated, info = env.step(action)
+            success, used, ret = success or info["success"], used + 1, ret + reward
+            if terminated or truncated:
+                break
+        yield success, used, ret
+
+
+@pytest.mark.parametrize("task", SINGLE)
+def test_scripted_single_task_solutions(task):
+    runs = list(_scripted_runs(task))
+    assert all(used <= 5 for _, used, _ in runs)
+    assert sum(success for success, _, _ in runs) >= 18  # >= 90% of 20 seeds
+
+
+@pytest.mark.parametrize("task", ["kitchen-multitask-1", "kitchen-multitask-2"])
+def test_scripted_multitask_solutions_reach_return_4(task):
+    runs = list(_scripted_runs(task))
+    assert all(used <= 15 for _, used, _ in runs)
+    assert all(success == (ret == 4.0) for success, _, ret in runs)  # +1 once per subtask, max 4
+    assert sum(ret == 4.0 for _, _, ret in runs) >= 16  # >= 80% of 20 seeds
+
+
+def test_start_perturbation_moves_the_hand():
+    from raps.scripted.kitchen import perturb_start
+
+    starts = []
+    for seed in (0, 1):
+        env = raps.make("kitchen-kettle", obs="state")
+        env.reset(seed=seed)
+        perturb_start(env.unwrapped, seed)
+        starts.append(env.unwrapped.arm.ee_pos())
+    assert 0.005 < np.linalg.norm(starts[0] - starts[1]) < 0.11
