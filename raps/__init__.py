@@ -55,9 +55,10 @@ def make(
 ) -> RapsEnv:
     """Build an environment for task id `task` ("<suite>-<task>", see `list_tasks()`).
 
-    control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action) or "raw" (the suite's native action).
+    control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action), "raw" (the suite's native low-level
+        action) or, Kitchen only, "joint_velocity" (the scene's native 9-D joint-velocity actuation, no weld).
     obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
-    horizon: decisions per episode; default 5 (multi-task 15) for primitives, the suite's raw horizon.
+    horizon: decisions per episode; default 5 (multi-task 15) for primitives, else the suite's raw horizon.
     robot: robosuite arm name; other suites take None.
     seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
     Other keyword arguments go to `RapsEnv`: primitive_set, dummy ("3dof" | "6dof" | None),

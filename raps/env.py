@@ -2,7 +2,8 @@
 
 Info contract of `step()` (DESIGN.md section 2), defined here once:
 
-* ``primitive`` (str), ``primitive_index`` (int): the primitive executed (raw control: "raw", -1);
+* ``primitive`` (str), ``primitive_index`` (int): the primitive executed (low-level control: the
+  control's name, e.g. "raw", and -1);
 * ``low_level_steps`` (int): simulator-level steps actually executed by this step;
 * ``success`` (bool): task success reached at any probed low-level step of this step;
 * ``completed_tasks`` (list[str], multi-task only): subtasks completed so far this episode;
@@ -20,9 +21,11 @@ from gymnasium import spaces
 
 from raps.primitives import ActionCodec, build_specs, execute
 from raps.render import FastRenderer
-from raps.suites.base import Task
+from raps.suites.base import LowLevelControl, Task
 
-CONTROLS = ("primitives", "raw")
+CONTROLS = ("primitives", "raw", "joint_velocity")
+#: Controls that only some suites offer, and which ones (for the error message).
+SUITE_CONTROLS = {"joint_velocity": "kitchen"}
 OBS_MODES = ("pixels", "state", "both")
 
 
@@ -49,6 +52,11 @@ class RapsEnv(gym.Env):
         record_every: int = 10,
     ):
         _check_choice("control", control, CONTROLS)
+        if control not in task.controls:
+            raise ValueError(
+                f"control={control!r} is only available for {SUITE_CONTROLS.get(control, 'other')} tasks; "
+                f"this task offers {list(task.controls)}"
+            )
         _check_choice("obs", obs, OBS_MODES)
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         for label, value in (
@@ -70,16 +78,18 @@ class RapsEnv(gym.Env):
         self.success_check_every, self.record_every = int(success_check_every), int(record_every)
         self.render_mode, self.render_size = render_mode, int(render_size)
         d = task.defaults
-        self.horizon = int(horizon or (d.raw_horizon if control == "raw" else d.horizon))
-
+        self._low_level: LowLevelControl | None = None
         if control == "primitives":
             names = d.primitive_set if primitive_set is None else tuple(primitive_set)
             self.primitives = build_specs(names, d.low_level_steps, d.move_range, dummy)
             self.codec: ActionCodec | None = ActionCodec(self.primitives)
             self.action_space = self.codec.space
+            self.horizon = int(horizon or d.horizon)
         else:
             self.primitives, self.codec = [], None
-            self.action_space = task.raw_action_space
+            self._low_level = task.use_low_level_control(control)
+            self.action_space = self._low_level.action_space
+            self.horizon = int(horizon or self._low_level.horizon)
 
         pixel_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.observation_space = {
@@ -126,8 +136,8 @@ class RapsEnv(gym.Env):
         return self._observe(), {}
 
     def step(self, action):
-        if self.control == "raw":
-            return self._step_raw(action)
+        if self._low_level is not None:
+            return self._step_low_level(action)
         name, args = self.codec.decode(action)
         index = self.codec.index(name)
         on_step = None
@@ -157,7 +167,7 @@ class RapsEnv(gym.Env):
         }
         return self._finish(outcome.success, info)
 
-    def _step_raw(self, action):
+    def _step_low_level(self, action):
         space = self.action_space
         try:
             a = np.asarray(action, dtype=np.float64)
@@ -167,13 +177,13 @@ class RapsEnv(gym.Env):
             raise ValueError(f"action has shape {a.shape}, expected {space.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError("action contains NaN or inf")
-        success = self.task.raw_step(np.clip(a, space.low, space.high))
+        success = self._low_level.step(np.clip(a, space.low, space.high))
         if self.render_mode == "rgb_array_list" and (self._t + 1) % self.record_every == 0:
             self._record()
         info = {
-            "primitive": "raw",
+            "primitive": self.control,
             "primitive_index": -1,
-            "low_level_steps": self.task.raw_low_level_steps,
+            "low_level_steps": self._low_level.low_level_steps,
             "success": success,
         }
         return self._finish(success, info)

@@ -1,5 +1,6 @@
 """Kitchen suite: the real Franka Kitchen scene with a mocap weld, primitives and raw control."""
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ def test_nine_kitchen_tasks_and_layout():
     assert raps.make("kitchen-multitask-2", obs="state").unwrapped.horizon == 15
 
 
-@pytest.mark.parametrize("control", ["primitives", "raw"])
+@pytest.mark.parametrize("control", ["primitives", "raw", "joint_velocity"])
 def test_check_env(control):
     check_env(raps.make("kitchen-slide-cabinet", control=control, obs="state"), skip_render_check=True)
 
@@ -109,3 +110,126 @@ def test_scripted_kitchen_solutions(task):
         assert used <= 5
         wins += success
     assert wins == 3
+
+
+# ---- control="joint_velocity": the scene's native 9-D actuation ------------------------------------
+
+
+def _joint_velocity_env(task="kitchen-microwave", **kw):
+    return raps.make(task, control="joint_velocity", obs="state", **kw)
+
+
+def test_joint_velocity_layout():
+    env = _joint_velocity_env()
+    assert env.action_space.shape == (9,) and env.action_space.dtype == np.float32
+    assert env.unwrapped.horizon == 280
+    _, r, _, truncated, info = env.step(np.zeros(9, np.float32))
+    assert info["low_level_steps"] == 40 and info["primitive"] == "joint_velocity"
+    assert r == 0.0 and not truncated and not info["success"]
+    assert gym.make("raps/kitchen-microwave-v0", control="joint_velocity").action_space.shape == (9,)
+
+
+def test_joint_velocity_only_for_kitchen_and_values_checked():
+    with pytest.raises(ValueError, match="only available for kitchen"):
+        raps.make("metaworld-reach", control="joint_velocity", obs="state")
+    with pytest.raises(ValueError, match="joint_velocity"):  # the message lists the allowed values
+        raps.make("kitchen-microwave", control="joint-velocity", obs="state")
+
+
+def test_joint_velocity_matches_gymnasium_robotics_kitchen():
+    from gymnasium_robotics.envs.franka_kitchen.kitchen_env import KitchenEnv
+
+    native = KitchenEnv(robot_noise_ratio=0.0, object_noise_ratio=0.0)
+    native.reset(seed=0)
+    env = _joint_velocity_env()
+    data = env.unwrapped.task.data
+    for a in np.random.default_rng(0).uniform(-1, 1, (8, 9)).astype(np.float32):
+        native.step(a.astype(np.float64))
+        env.step(a)
+    # Same servos, scaling and frame skip; only the summation order of the extra (inactive) weld differs.
+    np.testing.assert_allclose(data.qpos, native.data.qpos, atol=1e-9)
+    np.testing.assert_allclose(data.qvel, native.data.qvel, atol=1e-9)
+    native.close()
+
+
+def test_joint_velocity_determinism():
+    actions = np.random.default_rng(1).uniform(-1, 1, (5, 9)).astype(np.float32)
+
+    def run():
+        env = raps.make("kitchen-kettle", control="joint_velocity", obs="both", seed=3)
+        return [env.reset(seed=3)[0]] + [env.step(a)[0] for a in actions]
+
+    for a, b in zip(run(), run()):
+        assert np.array_equal(a["state"], b["state"]) and np.array_equal(a["pixels"], b["pixels"])
+
+
+def test_joint_velocity_moves_joints_in_the_commanded_direction():
+    env = _joint_velocity_env()
+    qpos = env.unwrapped.task.data.qpos
+
+    def moved(action) -> np.ndarray:
+        env.reset(seed=0)
+        start = qpos[:7].copy()
+        for _ in range(2):
+            env.step(action)
+        return qpos[:7] - start
+
+    # Without gravity compensation the arm sags a little under zero velocity (as natively), so each
+    # command is compared with the zero command.
+    still = moved(np.zeros(9, np.float32))
+    for joint in range(7):
+        action = np.zeros(9, np.float32)
+        action[joint] = 1.0
+        assert moved(action)[joint] > still[joint] + 0.05, joint
+    action = np.zeros(9, np.float32)
+    action[0] = -1.0
+    assert moved(action)[0] < still[0] - 0.05
+
+
+def test_joint_velocity_turns_the_weld_off():
+    env = _joint_velocity_env()
+    task = env.unwrapped.task
+    m, d = task.model, task.data
+    weld = m.equality("raps_weld").id
+    hand = m.body("panda0_link7").id
+    assert d.eq_active[weld] == 0 and m.eq_active0[weld] == 0
+    assert np.array_equal(m.actuator_gainprm[:7, 0], [870] * 4 + [120] * 3)  # the native arm servos
+
+    def hand_travel(task, step) -> float:
+        task.data.mocap_pos[0] += [0.2, 0.0, 0.0]
+        start = task.data.xpos[hand].copy()
+        step()
+        return float(np.linalg.norm(task.data.xpos[hand] - start))
+
+    assert hand_travel(task, lambda: env.step(np.zeros(9, np.float32))) < 0.01  # the servos hold the arm
+    env.reset(seed=0)
+    assert d.eq_active[weld] == 0
+    welded = raps.make("kitchen-microwave", obs="state").unwrapped.task  # each env compiles its own model
+    assert welded.data.eq_active[weld] == 1 and welded.model.actuator_gainprm[0, 0] == 0.0
+    assert hand_travel(welded, lambda: mujoco.mj_step(welded.model, welded.data, nstep=40)) > 0.1
+
+
+def test_joint_velocity_bad_actions_and_clipping():
+    env = _joint_velocity_env()
+    for bad in (np.full(9, np.nan), np.full(9, np.inf), np.zeros(8), np.zeros((9, 1)), ["a"] * 9):
+        with pytest.raises(ValueError):
+            env.step(bad)
+
+    def after(action):
+        env.reset(seed=0)
+        return env.step(action)[0]
+
+    big = np.full(9, 5.0, np.float32)
+    assert np.array_equal(after(big), after(np.ones(9, np.float32)))
+
+
+def test_joint_velocity_success_detection():
+    env = _joint_velocity_env()
+    task = env.unwrapped.task
+    task.data.qpos[22] = -0.75  # the microwave door at its goal (gymnasium-robotics' OBS_ELEMENT_GOALS)
+    _, r, _, _, info = env.step(np.zeros(9, np.float32))
+    assert info["success"] and r == 1.0
+    multi = _joint_velocity_env("kitchen-multitask-1")
+    multi.unwrapped.task.data.qpos[22] = -0.75
+    _, r, _, _, info = multi.step(np.zeros(9, np.float32))
+    assert r == 1.0 and info["completed_tasks"] == ["microwave"] and not info["success"]

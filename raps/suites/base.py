@@ -7,6 +7,7 @@ the primitives.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -33,8 +34,24 @@ class SuiteDefaults:
     camera: CameraSpec
 
 
+@dataclass(frozen=True)
+class LowLevelControl:
+    """One of a task's native action interfaces (the baselines that primitives are compared with)."""
+
+    action_space: spaces.Box
+    #: Runs one action (already validated and clipped to `action_space`); returns task success after it.
+    step: Callable[[np.ndarray], bool]
+    #: Simulator steps one action runs (its frame skip).
+    low_level_steps: int
+    #: Default episode length in actions.
+    horizon: int
+
+
 class Task:
     """One task instance. Subclasses implement the hooks below."""
+
+    #: Control modes the task offers; "primitives" works on every task through its `arm`.
+    controls: tuple[str, ...] = ("primitives", "raw")
 
     defaults: SuiteDefaults
     model: mujoco.MjModel
@@ -66,6 +83,18 @@ class Task:
     def raw_step(self, action: np.ndarray) -> bool:
         """One step of the suite's native low-level action; returns task success after it."""
         raise NotImplementedError
+
+    def use_low_level_control(self, control: str) -> LowLevelControl:
+        """Prepare the simulation for low-level `control` (one of `controls` but "primitives") and return
+        its interface. `RapsEnv` calls this once, before the first reset; tasks whose native modes need a
+        different simulation setup (Kitchen's joint velocity drops the mocap weld) override it."""
+        if control != "raw":
+            raise ValueError(
+                f"control={control!r} is not offered by this task; it offers {list(self.controls)}"
+            )
+        return LowLevelControl(
+            self.raw_action_space, self.raw_step, self.raw_low_level_steps, self.defaults.raw_horizon
+        )
 
     def close(self) -> None:
         pass

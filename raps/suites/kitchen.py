@@ -12,6 +12,14 @@ L2 distance between its object joint state and its goal is < 0.3 (the paper's ru
 and goal values are gymnasium-robotics' `OBS_ELEMENT_INDICES` / `OBS_ELEMENT_GOALS`, read from the
 installed package. The initial state is the scene's own (`KitchenEnv`'s init_qpos), without the
 observation and object noise that gymnasium-robotics adds, so resets are deterministic.
+
+`control="joint_velocity"` is the scene's native 9-D actuation as FrankaKitchen-v1 has it: 7 arm joint
+velocities + 2 finger velocities in [-1, 1], scaled by gymnasium-robotics' `act_mid`/`act_rng` (2 rad/s,
+m/s per unit), clipped to its velocity bounds, integrated over one action (`dt`, 40 sim steps) into a
+joint position target, clipped to its position bounds and sent to the scene's own position servos. The
+scaling numbers are read from the installed `FrankaRobot`. In this mode the weld is deactivated and the
+arm servos and gravity get their native values back, so the robot behaves as in the native env; unlike
+FrankaKitchen-v1 the target integrates from the true joint positions, not a noisy observation of them.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from __future__ import annotations
 import importlib.util
 import os
 from functools import cache
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -27,7 +36,7 @@ from gymnasium import spaces
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
 from raps.render import CameraSpec
-from raps.suites.base import SuiteDefaults, Task
+from raps.suites.base import LowLevelControl, SuiteDefaults, Task
 
 if (
     importlib.util.find_spec("gymnasium_robotics") is None
@@ -84,6 +93,8 @@ MULTITASKS = {
     "multitask-2": ("hinge-cabinet", "slide-cabinet", "bottom-left-burner", "light-switch"),
 }
 SUCCESS_THRESHOLD = 0.3
+#: Name of the equality that welds the hand to the mocap body.
+WELD = "raps_weld"
 #: Raw control: per step, at most this hand translation (m) and rotation (rad); 40 sim steps per action.
 RAW_POS_SCALE, RAW_ROT_SCALE, RAW_FRAME_SKIP = 0.02, 0.05, 40
 
@@ -103,8 +114,27 @@ def task_names() -> list[str]:
     return [*SUBTASKS, *MULTITASKS]
 
 
+class JointVelocityScaling(NamedTuple):
+    """gymnasium-robotics' `FrankaRobot` numbers for its 9-D joint-velocity action."""
+
+    mid: np.ndarray  # action -> velocity: mid + action * rng
+    rng: np.ndarray
+    velocity_bounds: np.ndarray  # (9, 2)
+    position_bounds: np.ndarray  # (9, 2)
+    dt: float  # seconds one action lasts (timestep * frame_skip)
+    frame_skip: int
+
+
+class Scene(NamedTuple):
+    path: str
+    init_qpos: np.ndarray
+    element_indices: dict
+    element_goals: dict
+    joint_velocity: JointVelocityScaling
+
+
 @cache
-def _scene() -> tuple[str, np.ndarray, dict, dict]:
+def _scene() -> Scene:
     import gymnasium_robotics
     from gymnasium_robotics.envs.franka_kitchen import kitchen_env
 
@@ -112,13 +142,40 @@ def _scene() -> tuple[str, np.ndarray, dict, dict]:
         os.path.dirname(gymnasium_robotics.__file__),
         "envs/assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml",
     )
-    init = np.array(kitchen_env.KitchenEnv().robot_env.init_qpos, dtype=np.float64)
-    return path, init, kitchen_env.OBS_ELEMENT_INDICES, kitchen_env.OBS_ELEMENT_GOALS
+    native = kitchen_env.KitchenEnv()
+    robot = native.robot_env
+    scaling = JointVelocityScaling(
+        mid=np.array(robot.act_mid, dtype=np.float64),
+        rng=np.array(robot.act_rng, dtype=np.float64),
+        velocity_bounds=np.array(robot.robot_vel_bound[:9], dtype=np.float64),
+        position_bounds=np.array(robot.robot_pos_bound[:9], dtype=np.float64),
+        dt=float(robot.dt),
+        frame_skip=int(robot.frame_skip),
+    )
+    init = np.array(robot.init_qpos, dtype=np.float64)
+    native.close()
+    return Scene(path, init, kitchen_env.OBS_ELEMENT_INDICES, kitchen_env.OBS_ELEMENT_GOALS, scaling)
+
+
+@cache
+def _native_model() -> mujoco.MjModel:
+    """The scene as shipped (no weld, native servo gains, no gravity compensation); read-only here."""
+    return mujoco.MjModel.from_xml_path(_scene().path)
+
+
+def restore_native_actuation(model: mujoco.MjModel) -> None:
+    """Undo `build_model`'s arm changes in place: native servo gains and gravity, weld inactive."""
+    native = _native_model()
+    model.actuator_gainprm[:] = native.actuator_gainprm
+    model.actuator_biasprm[:] = native.actuator_biasprm
+    # The mocap body is appended to the world's children, so the scene's bodies keep their ids.
+    model.body_gravcomp[: native.nbody] = native.body_gravcomp
+    model.eq_active0[model.equality(WELD).id] = 0
 
 
 def build_model() -> tuple[mujoco.MjModel, np.ndarray]:
     """The kitchen scene with the mocap weld (see the module docstring) and the initial qpos."""
-    path, init, _, _ = _scene()
+    path, init = _scene().path, _scene().init_qpos
     spec = mujoco.MjSpec.from_file(path)
     probe = spec.compile()
     data = mujoco.MjData(probe)
@@ -134,7 +191,7 @@ def build_model() -> tuple[mujoco.MjModel, np.ndarray]:
             body.gravcomp = 1.0
     spec.worldbody.add_body(name="raps_mocap", mocap=True, pos=data.xpos[hand], quat=data.xquat[hand])
     weld = spec.add_equality(
-        name="raps_weld",
+        name=WELD,
         type=mujoco.mjtEq.mjEQ_WELD,
         objtype=mujoco.mjtObj.mjOBJ_BODY,
         name1="raps_mocap",
@@ -161,6 +218,8 @@ FRANKA = MocapArmConfig(
 
 
 class KitchenTask(Task):
+    controls = ("primitives", "raw", "joint_velocity")
+
     def __init__(self, name: str, seed: int = 0):
         if name not in task_names():
             raise ValueError(f"unknown Kitchen task {name!r}; known: {task_names()}")
@@ -171,7 +230,8 @@ class KitchenTask(Task):
         self.model, self._init_qpos = build_model()
         self.data = mujoco.MjData(self.model)
         self.arm = MocapArm(self.model, self.data, FRANKA)
-        _, _, indices, goals = _scene()
+        scene = _scene()
+        indices, goals, self._jv = scene.element_indices, scene.element_goals, scene.joint_velocity
         self._goal = {
             t: (np.asarray(indices[SUBTASKS[t]]), np.asarray(goals[SUBTASKS[t]])) for t in self._targets
         }
@@ -179,13 +239,31 @@ class KitchenTask(Task):
         self.state_space = spaces.Box(-np.inf, np.inf, (3 + self.model.nq + 9,), np.float32)
         self.raw_low_level_steps = RAW_FRAME_SKIP
         self._hand = self.model.body("panda0_link7").id
+        self._native_actuation = False
+
+    def use_low_level_control(self, control: str) -> LowLevelControl:
+        if control != "joint_velocity":
+            return super().use_low_level_control(control)
+        restore_native_actuation(self.model)
+        self._native_actuation = True
+        self.data.eq_active[self.model.equality(WELD).id] = 0
+        return LowLevelControl(
+            spaces.Box(-1.0, 1.0, (9,), np.float32),
+            self.joint_velocity_step,
+            self._jv.frame_skip,
+            self.defaults.raw_horizon,
+        )
 
     def reset(self) -> None:
-        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_resetData(self.model, self.data)  # also copies eq_active0 (weld on or off) into data
         self.data.qpos[:] = self._init_qpos
         mujoco.mj_forward(self.model, self.data)
         self.data.mocap_pos[0] = self.data.xpos[self._hand]
         self.data.mocap_quat[0] = self.data.xquat[self._hand]
+        if self._native_actuation:
+            # The native env leaves ctrl for its first step to set; holding the initial pose is the same.
+            self.data.ctrl[:9] = self._init_qpos[:9]
+            return
         self.arm.set_gripper(-1.0)
         self.arm.reset()
 
@@ -217,3 +295,12 @@ class KitchenTask(Task):
             mujoco.mj_step(self.model, d)
         done |= self.completed()
         return len(done) == len(self._targets)
+
+    def joint_velocity_step(self, action: np.ndarray) -> bool:
+        """9-D joint velocity (7 arm joints, 2 fingers) in [-1, 1]; see the module docstring."""
+        jv, d = self._jv, self.data
+        velocity = np.clip(jv.mid + action * jv.rng, jv.velocity_bounds[:, 0], jv.velocity_bounds[:, 1])
+        target = d.qpos[:9] + velocity * jv.dt
+        d.ctrl[:9] = np.clip(target, jv.position_bounds[:, 0], jv.position_bounds[:, 1])
+        mujoco.mj_step(self.model, d, nstep=jv.frame_skip)
+        return self.success()
