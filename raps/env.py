@@ -98,7 +98,9 @@ class RapsEnv(gym.Env):
             "both": spaces.Dict({"pixels": pixel_space, "state": task.state_space}),
         }[obs]
         self._obs_renderer = (
-            FastRenderer(task.model, self.image_size, self.image_size, d.camera) if obs != "state" else None
+            FastRenderer(task.model, self.image_size, self.image_size, d.camera, detail=d.geometry_detail)
+            if obs != "state"
+            else None
         )
         self._view_renderer = (
             FastRenderer(task.model, self.render_size, self.render_size, d.camera)

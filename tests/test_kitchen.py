@@ -31,6 +31,19 @@ def test_pixels_from_the_papers_camera():
     assert o.shape == (64, 64, 3) and o.dtype == np.uint8 and o.std() > 10
 
 
+def test_pixels_use_simplified_geometry_close_to_full_detail():
+    from raps.render import FastRenderer
+
+    env = raps.make("kitchen-kettle", obs="pixels")
+    task = env.unwrapped.task
+    obs, _ = env.reset(seed=0)
+    drawn = env.unwrapped._obs_renderer.model
+    assert drawn is not task.model and drawn.mesh_facenum.sum() < 0.2 * drawn.nmeshface
+    assert task.model.mesh_facenum.sum() == task.model.nmeshface  # the simulated scene keeps every face
+    full = FastRenderer(task.model, 64, 64, task.defaults.camera).render(task.data)
+    assert np.abs(obs.astype(float) - full).mean() < 1.5
+
+
 def test_weld_holds_the_hand_for_1000_steps():
     env = raps.make("kitchen-microwave", obs="state")
     u = env.unwrapped
@@ -233,3 +246,15 @@ def test_joint_velocity_success_detection():
     multi.unwrapped.task.data.qpos[22] = -0.75
     _, r, _, _, info = multi.step(np.zeros(9, np.float32))
     assert r == 1.0 and info["completed_tasks"] == ["microwave"] and not info["success"]
+
+
+def test_kitchen_benchmarks_run_from_the_cli(tmp_path, monkeypatch):
+    from raps.bench import overhead
+    from raps.cli import build_parser
+
+    for name in ("overhead", "render", "episode"):
+        args = build_parser().parse_args(["bench", name, "--task", "kitchen-microwave"])
+        assert args.task == "kitchen-microwave"
+    monkeypatch.setenv("RAPS_BENCH_FILE", str(tmp_path / "bench.md"))
+    result = overhead.run("kitchen-microwave", repeats=2)
+    assert result["ratio"] > 0 and "kitchen-microwave" in (tmp_path / "bench.md").read_text()

@@ -1,6 +1,7 @@
-"""Episode cost with 64x64 pixels and a random policy: primitives (H=5) vs raw actions (H=500), in
-simulation, plus the same with a per-decision latency model for a real robot: one measured forward pass
-of the paper's conv encoder (DreamerV2's 4-layer 64x64 encoder) and a fixed command round trip."""
+"""Episode cost with 64x64 pixels and a random policy: primitives (H=5) vs raw actions (the suite's raw
+horizon: Meta-World 500, Kitchen 280), in simulation, plus the same with a per-decision latency model
+for a real robot: one measured forward pass of the paper's conv encoder (DreamerV2's 4-layer 64x64
+encoder) and a fixed command round trip."""
 
 from __future__ import annotations
 

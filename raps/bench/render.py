@@ -1,5 +1,6 @@
-"""Rendering: 64x64 frames/s of `FastRenderer` vs MuJoCo's `Renderer` with the model's default
-settings, on the same scene, in the same run."""
+"""Rendering: 64x64 frames/s of `FastRenderer` (configured as the env's observation renderer, including
+the suite's geometry detail) vs MuJoCo's `Renderer` with the model's default settings, on the same
+scene, in the same run."""
 
 from __future__ import annotations
 
@@ -45,7 +46,8 @@ def run(
         baseline.update_scene(data, camera=cam)
         return baseline.render()
 
-    fast = FastRenderer(task.model, size, size, camera)
+    detail = task.defaults.geometry_detail
+    fast = FastRenderer(task.model, size, size, camera, detail=detail)
     mujoco.mj_forward(task.model, task.data)
     default_fps = _fps(render_default, task.data, seconds)
     fast_fps = _fps(fast.render, task.data, seconds)
@@ -60,10 +62,20 @@ def run(
                 f"- MuJoCo Renderer, model defaults ({vis.global_.offwidth}x{vis.global_.offheight} buffer, "
                 f"{vis.quality.offsamples}x MSAA, {vis.quality.shadowsize} shadow map): "
                 f"{default_fps:.1f} frames/s",
-                f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections): {fast_fps:.1f} frames/s",
+                f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections{_detail_text(detail)}): "
+                f"{fast_fps:.1f} frames/s",
                 f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)",
             ],
         )
     baseline.close()
     fast.close()
     return {"default_fps": default_fps, "fast_fps": fast_fps, "speedup": speedup}
+
+
+def _detail_text(detail) -> str:
+    if detail is None:
+        return ""
+    return (
+        f"; meshes over {detail.max_mesh_faces} faces clustered on a {detail.mesh_cell * 100:g} cm grid, "
+        f"builtin shapes {detail.numslices}x{detail.numstacks} segments"
+    )

@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.base import Arm
-from raps.render import CameraSpec
+from raps.render import CameraSpec, GeometryDetail
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,8 @@ class SuiteDefaults:
     horizon: int
     raw_horizon: int
     camera: CameraSpec
+    #: Coarser geometry for the observation frames (None: the scene as modelled).
+    geometry_detail: GeometryDetail | None = None
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from gymnasium import spaces
 
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
-from raps.render import CameraSpec
+from raps.render import CameraSpec, GeometryDetail
 from raps.suites.base import LowLevelControl, SuiteDefaults, Task
 
 if (
@@ -107,6 +107,9 @@ def defaults(horizon: int) -> SuiteDefaults:
         horizon=horizon,
         raw_horizon=280,
         camera=CAMERA,
+        # The Franka's visual meshes (134k triangles) cost 2/3 of a 64x64 frame; 1 cm clustering is
+        # below the ~2 cm a pixel covers (mean absolute frame difference < 1 of 255, tested).
+        geometry_detail=GeometryDetail(),
     )
 
 
