@@ -48,9 +48,12 @@ def run(
 
     detail = task.defaults.geometry_detail
     fast = FastRenderer(task.model, size, size, camera, detail=detail)
+    # Where the suite simplifies geometry, also show what the cheap settings alone give.
+    full_detail = FastRenderer(task.model, size, size, camera) if detail is not None else None
     mujoco.mj_forward(task.model, task.data)
     default_fps = _fps(render_default, task.data, seconds)
     fast_fps = _fps(fast.render, task.data, seconds)
+    full_detail_fps = _fps(full_detail.render, task.data, seconds) if full_detail is not None else None
     default_fps = 0.5 * (default_fps + _fps(render_default, task.data, seconds))  # bracket the fast run
     speedup = fast_fps / default_fps
     if write:
@@ -64,12 +67,23 @@ def run(
                 f"{default_fps:.1f} frames/s",
                 f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections{_detail_text(detail)}): "
                 f"{fast_fps:.1f} frames/s",
+                *(
+                    [f"- same settings with the full geometry: {full_detail_fps:.1f} frames/s"]
+                    if full_detail_fps is not None
+                    else []
+                ),
                 f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)",
             ],
         )
-    baseline.close()
-    fast.close()
-    return {"default_fps": default_fps, "fast_fps": fast_fps, "speedup": speedup}
+    for renderer in (baseline, fast, full_detail):
+        if renderer is not None:
+            renderer.close()
+    return {
+        "default_fps": default_fps,
+        "fast_fps": fast_fps,
+        "full_detail_fps": full_detail_fps,
+        "speedup": speedup,
+    }
 
 
 def _detail_text(detail) -> str:

@@ -108,7 +108,7 @@ def defaults(horizon: int) -> SuiteDefaults:
         raw_horizon=280,
         camera=CAMERA,
         # The Franka's visual meshes (134k triangles) cost 2/3 of a 64x64 frame; 1 cm clustering is
-        # below the ~2 cm a pixel covers (mean absolute frame difference < 1 of 255, tested).
+        # below the ~2 cm a pixel covers (mean absolute frame difference ~0.8 of 255, tested < 1.5).
         geometry_detail=GeometryDetail(),
     )
 
