@@ -53,10 +53,9 @@ class RapsEnv(gym.Env):
     ):
         _check_choice("control", control, CONTROLS)
         if control not in task.controls:
-            raise ValueError(
-                f"control={control!r} is only available for {SUITE_CONTROLS.get(control, 'other')} tasks; "
-                f"this task offers {list(task.controls)}"
-            )
+            suites = SUITE_CONTROLS.get(control)
+            why = f"is only available for {suites} tasks" if suites else "is not offered by this task"
+            raise ValueError(f"control={control!r} {why}; this task offers {list(task.controls)}")
         _check_choice("obs", obs, OBS_MODES)
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         for label, value in (

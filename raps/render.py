@@ -77,8 +77,12 @@ def cluster_mesh_vertices(model: mujoco.MjModel, mesh: int, cell: float) -> None
     ):
         return  # normals not one per vertex: left as it is
     normals = model.mesh_normal[normal_adr : normal_adr + vert_num]
-    _, cluster, counts = np.unique(
-        np.floor(vertices / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True
+    _, first, cluster, counts = np.unique(
+        np.floor(vertices / cell).astype(np.int64),
+        axis=0,
+        return_index=True,
+        return_inverse=True,
+        return_counts=True,
     )
     cluster = cluster.ravel()
     mean = np.zeros((len(counts), 3))
@@ -87,8 +91,6 @@ def cluster_mesh_vertices(model: mujoco.MjModel, mesh: int, cell: float) -> None
     normal = np.zeros((len(counts), 3))
     np.add.at(normal, cluster, normals)
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    first = np.empty(len(counts), np.int64)
-    first[cluster[::-1]] = np.arange(vert_num)[::-1]
     tri = cluster[faces]
     tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
     _, unique_rows = np.unique(np.sort(tri, axis=1), axis=0, return_index=True)
