@@ -149,3 +149,33 @@ def test_raw_reports_simulator_steps():
     env = raps.make(TASK, control="raw", obs="state")
     _, _, _, _, info = env.step(np.zeros(4, np.float32))
     assert info["low_level_steps"] == 5 and info["primitive"] == "raw"
+
+
+def test_geometry_detail_simplifies_a_render_copy_only():
+    import mujoco
+
+    from raps.render import CameraSpec, FastRenderer, GeometryDetail
+
+    # A fine sphere point cloud: MuJoCo meshes it as its convex hull (thousands of faces).
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(2000, 3))
+    points = 0.2 * points / np.linalg.norm(points, axis=1, keepdims=True)
+    xml = (
+        '<mujoco><asset><mesh name="ball" vertex="' + " ".join(f"{v:.6f}" for v in points.ravel()) + '"/>'
+        '</asset><worldbody><light pos="0 0 2"/><geom type="mesh" mesh="ball" rgba="0.8 0.3 0.3 1"/>'
+        "</worldbody></mujoco>"
+    )
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    faces = int(model.mesh_facenum[0])
+    camera = CameraSpec(distance=1.0)
+    coarse = FastRenderer(model, 64, 64, camera, detail=GeometryDetail(mesh_cell=0.05))
+    full = FastRenderer(model, 64, 64, camera)
+    assert faces > 3000 and model.mesh_facenum[0] == faces  # the given model is untouched
+    assert coarse.model.mesh_facenum[0] < faces / 4
+    kept = coarse.model.mesh_face[: coarse.model.mesh_facenum[0]].ravel()
+    radius = np.linalg.norm(coarse.model.mesh_vert[kept], axis=1)
+    assert np.all(np.abs(radius - 0.2) < 0.01)  # merged vertices stay near the surface
+    a, b = coarse.render(data).astype(float), full.render(data).astype(float)
+    assert b.std() > 10 and np.abs(a - b).mean() < 3.0
