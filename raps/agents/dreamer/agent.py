@@ -146,15 +146,19 @@ class Dreamer(nn.Module):
         return self.rssm.img_in[0].in_features - self.rssm.stoch
 
     # ---- learning ----------------------------------------------------------------------------------
-    def _obs_loss(self, pred: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+    def _obs_loss(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         if self.obs_kind == "pixels":
-            target = obs.float() / 255.0 - 0.5
             return ((pred - target) ** 2).sum((-3, -2, -1)).mean()
-        return ((pred - obs) ** 2).sum(-1).mean()
+        return ((pred - target) ** 2).sum(-1).mean()
 
     def train_world_model(self, batch: dict) -> tuple[dict, dict]:
         obs, actions, rewards, discounts = batch["obs"], batch["action"], batch["reward"], batch["discount"]
-        embed = self.encoder(obs)
+        if self.obs_kind == "pixels":
+            # uint8 -> float once: the encoder's input is also the reconstruction target.
+            obs = self.encoder.preprocess(obs)
+            embed = self.encoder.embed(obs)
+        else:
+            embed = self.encoder(obs)
         post, prior = self.rssm.observe(embed, actions)
         feat = self.rssm.feat(post)
         obs_loss = self._obs_loss(self.decoder(feat), obs)

@@ -34,10 +34,19 @@ class ConvEncoder(nn.Module):
         self.net.to(memory_format=torch.channels_last)
         self.embed_dim = 8 * depth * 2 * 2
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:  # (..., H, W, 3) uint8
-        lead = obs.shape[:-3]
-        x = obs.reshape(-1, *obs.shape[-3:]).permute(0, 3, 1, 2).float() / 255.0 - 0.5
+    @staticmethod
+    def preprocess(obs: torch.Tensor) -> torch.Tensor:
+        """(..., H, W, 3) uint8 -> (..., H, W, 3) float in [-0.5, 0.5], also the decoder's target."""
+        return obs.float() / 255.0 - 0.5
+
+    def embed(self, x: torch.Tensor) -> torch.Tensor:  # preprocessed (..., H, W, 3)
+        lead = x.shape[:-3]
+        # HWC frames viewed as NCHW are already channels-last: no copy before the first conv.
+        x = x.reshape(-1, *x.shape[-3:]).permute(0, 3, 1, 2)
         return self.net(x.contiguous(memory_format=torch.channels_last)).reshape(*lead, -1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:  # (..., H, W, 3) uint8
+        return self.embed(self.preprocess(obs))
 
 
 class ConvDecoder(nn.Module):
@@ -57,10 +66,24 @@ class ConvDecoder(nn.Module):
         )
         self.net.to(memory_format=torch.channels_last)
 
+        self.first_as_matmul = True
+        """Run the first transposed conv as the matmul it is (bench switch; False: ATen's conv path)."""
+
     def forward(self, feat: torch.Tensor) -> torch.Tensor:
         lead = feat.shape[:-1]
-        x = self.fc(feat.reshape(-1, feat.shape[-1]))[:, :, None, None]
-        x = self.net(x.contiguous(memory_format=torch.channels_last))
+        x = self.fc(feat.reshape(-1, feat.shape[-1]))
+        first = self.net[0]
+        if self.first_as_matmul:
+            # On a 1x1 input a transposed conv is x @ W (W: in x out*k*k) plus a per-channel bias; ATen
+            # runs it through its generic transposed-conv path, ~8x slower than this matmul on CPU.
+            # Same parameters, same function (up to float rounding).
+            k = first.kernel_size
+            w = first.weight.reshape(first.in_channels, -1)
+            x = torch.addmm(first.bias.repeat_interleave(k[0] * k[1]), x, w)
+            x = x.reshape(-1, first.out_channels, *k).contiguous(memory_format=torch.channels_last)
+        else:
+            x = first(x[:, :, None, None].contiguous(memory_format=torch.channels_last))
+        x = self.net[1:](x)
         return x.permute(0, 2, 3, 1).reshape(*lead, 64, 64, 3)  # channels-last: this permute is free
 
 
