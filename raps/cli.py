@@ -42,7 +42,7 @@ def _bench(args) -> int:
         elif name == "dreamer-throughput":
             from raps.bench import dreamer_throughput
 
-            dreamer_throughput.run(obs=args.obs)
+            dreamer_throughput.run(obs=args.obs, compare=args.compare)
         elif name == "learning":
             from raps.bench import learning
 
@@ -118,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="success probe interval for the overhead benchmark",
     )
     bench.add_argument("--obs", default="pixels", choices=["pixels", "state"], help="dreamer-throughput: obs")
+    bench.add_argument(
+        "--compare",
+        action="store_true",
+        help="dreamer-throughput: also time the code before the decoder speed-up, side by side",
+    )
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
     bench.add_argument("--seeds", type=_positive, default=3, help="learning: seeds per task and control")
     bench.set_defaults(func=_bench)

@@ -80,3 +80,16 @@ def test_world_model_overfits_one_batch(obs):
     batch = {k: torch.as_tensor(v) for k, v in replay.sample(4, 6).items()}
     losses = [agent.train_world_model(batch)[0]["model/loss"] for _ in range(120 if obs == "state" else 20)]
     assert losses[-1] < 0.6 * losses[0], losses
+
+
+def test_decoder_first_layer_matmul_equals_the_transposed_conv():
+    from raps.agents.dreamer.networks import ConvDecoder
+
+    torch.manual_seed(0)
+    dec = ConvDecoder(20, depth=4)
+    feat = torch.randn(3, 2, 20)
+    fast = dec(feat)
+    dec.first_as_matmul = False
+    slow = dec(feat)
+    assert fast.shape == slow.shape == (3, 2, 64, 64, 3)
+    torch.testing.assert_close(fast, slow)

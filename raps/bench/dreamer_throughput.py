@@ -47,9 +47,13 @@ def _batch(obs: str, b: int, t: int, a_dim: int, obs_dim: int = 39) -> dict:
     }
 
 
-def run(obs: str = "pixels", repeats: int = 3, write: bool = True) -> dict:
+def run(obs: str = "pixels", repeats: int = 3, write: bool = True, compare: bool = False) -> dict:
+    """compare: also time the code before the speed-up (the decoder's first transposed conv through
+    ATen's conv path) on the same agent and batch, alternating the two variants update by update, so
+    that a shared CPU's load falls on both alike."""
     torch.manual_seed(0)
     results = {}
+    variants = (("before", False), ("after", True)) if compare else (("after", True),)
     for name, hybrid, b, t, a_dim in (
         ("primitives (417 x 6)", True, 417, 6, 25),
         ("raw (50 x 50)", False, 50, 50, 4),
@@ -57,32 +61,47 @@ def run(obs: str = "pixels", repeats: int = 3, write: bool = True) -> dict:
         agent = _agent(obs, hybrid, 5 if hybrid else 500)
         batch = _batch(obs, b, t, a_dim)
         agent.train_step(batch)  # warm-up
-        wm, beh = [], []
+        wm: dict[str, list[float]] = {v: [] for v, _ in variants}
+        beh = []
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            _, post = agent.train_world_model(batch)
-            t1 = time.perf_counter()
-            agent.train_behaviour(post)
-            wm.append(t1 - t0)
-            beh.append(time.perf_counter() - t1)
-        results[name] = {
-            "sequences_per_s": b / float(np.median(wm)),
-            "frames_per_s": b * t / float(np.median(wm)),
-            "world_model_s": float(np.median(wm)),
-            "behaviour_s": float(np.median(beh)),
-        }
+            for v, fast in variants:
+                if obs == "pixels":
+                    agent.decoder.first_as_matmul = fast
+                t0 = time.perf_counter()
+                _, post = agent.train_world_model(batch)
+                t1 = time.perf_counter()
+                wm[v].append(t1 - t0)
+                if v == "after":
+                    agent.train_behaviour(post)
+                    beh.append(time.perf_counter() - t1)
+        for v, _ in variants:
+            key = name if v == "after" else f"{name}, before"
+            results[key] = {
+                "sequences_per_s": b / float(np.median(wm[v])),
+                "frames_per_s": b * t / float(np.median(wm[v])),
+                "world_model_s": float(np.median(wm[v])),
+                "behaviour_s": float(np.median(beh)) if v == "after" else float("nan"),
+            }
+        if compare:
+            before = results[f"{name}, before"]["world_model_s"]
+            results[name]["speedup"] = before / results[name]["world_model_s"]
     lines = [
         "| batch | world-model update (s) | sequences/s | frames/s | behaviour update (s) |",
         "|---|---|---|---|---|",
     ]
     for name, r in results.items():
+        beh_s = "-" if np.isnan(r["behaviour_s"]) else f"{r['behaviour_s']:.2f}"
         lines.append(
             f"| {name} | {r['world_model_s']:.2f} | {r['sequences_per_s']:.1f} | {r['frames_per_s']:.0f} | "
-            f"{r['behaviour_s']:.2f} |"
+            f"{beh_s} |"
         )
-    lines.append(f"- torch {torch.__version__}, {torch.get_num_threads()} threads, obs={obs}")
+    for name, r in results.items():
+        if "speedup" in r:
+            lines.append(f"- {name}: world-model update before / after = **{r['speedup']:.2f}x**")
+    threads = torch.get_num_threads()
+    lines.append(f"- torch {torch.__version__}, {threads} threads, obs={obs}, median of {repeats}")
     if write:
-        append_report(
-            f"Dreamer update throughput ({obs})", f"raps bench dreamer-throughput --obs {obs}", lines
-        )
+        cmd = f"raps bench dreamer-throughput --obs {obs}" + (" --compare" if compare else "")
+        title = f"Dreamer update throughput ({obs})" + (", before/after" if compare else "")
+        append_report(title, cmd, lines)
     return results

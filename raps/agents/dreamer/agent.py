@@ -63,6 +63,9 @@ class DreamerConfig:
     explore_arg_noise: float = 0.3
     n_envs: int = 10
     """Environments collected in lockstep with batched policy calls (the paper: 10; Kitchen 5)."""
+    compile: bool = False
+    """torch.compile the world-model loss (CPU inductor). Measured on 2 CPU cores, 64x64 pixels, batch
+    417 x 6: ~100 s to compile for ~4% per update (pays off after ~170 updates), so off by default."""
 
 
 class Dreamer(nn.Module):
@@ -112,6 +115,7 @@ class Dreamer(nn.Module):
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, eps=1e-5)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr, eps=1e-5)
         self.updates = 0
+        self._compiled_loss = None
         self.gen = torch.Generator().manual_seed(seed)  # exploration draws
         self.to(device)
 
@@ -152,7 +156,19 @@ class Dreamer(nn.Module):
         return ((pred - target) ** 2).sum(-1).mean()
 
     def train_world_model(self, batch: dict) -> tuple[dict, dict]:
-        obs, actions, rewards, discounts = batch["obs"], batch["action"], batch["reward"], batch["discount"]
+        if self.cfg.compile and self._compiled_loss is None:
+            self._compiled_loss = torch.compile(self._world_model_loss)
+        loss_fn = self._compiled_loss or self._world_model_loss
+        loss, parts, post = loss_fn(batch["obs"], batch["action"], batch["reward"], batch["discount"])
+        metrics = {f"model/{k}": v.item() for k, v in parts.items()}
+        self.model_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.model_params, self.cfg.grad_clip)
+        self.model_opt.step()
+        metrics["model/loss"] = loss.item()
+        return metrics, {k: v.detach() for k, v in post.items()}
+
+    def _world_model_loss(self, obs, actions, rewards, discounts) -> tuple[torch.Tensor, dict, dict]:
         if self.obs_kind == "pixels":
             # uint8 -> float once: the encoder's input is also the reconstruction target.
             obs = self.encoder.preprocess(obs)
@@ -165,22 +181,13 @@ class Dreamer(nn.Module):
         reward_loss = ((self.reward(feat).squeeze(-1) - rewards) ** 2).mean()
         kl = kl_balanced(post, prior, self.cfg.kl_balance, self.cfg.free_nats)
         loss = obs_loss + self.cfg.reward_scale * reward_loss + kl
-        metrics = {
-            "model/obs_loss": obs_loss.item(),
-            "model/reward_loss": reward_loss.item(),
-            "model/kl": kl.item(),
-        }
+        parts = {"obs_loss": obs_loss, "reward_loss": reward_loss, "kl": kl}
         if self.discount is not None:
             logits = self.discount(feat).squeeze(-1)
             disc_loss = nn.functional.binary_cross_entropy_with_logits(logits, discounts)
             loss = loss + self.cfg.discount_scale * disc_loss
-            metrics["model/discount_loss"] = disc_loss.item()
-        self.model_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        nn.utils.clip_grad_norm_(self.model_params, self.cfg.grad_clip)
-        self.model_opt.step()
-        metrics["model/loss"] = loss.item()
-        return metrics, {k: v.detach() for k, v in post.items()}
+            parts["discount_loss"] = disc_loss
+        return loss, {k: v.detach() for k, v in parts.items()}, post
 
     def imagine(self, start: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         state = {k: v.reshape(-1, v.shape[-1]) for k, v in start.items()}
