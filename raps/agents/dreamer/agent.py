@@ -65,7 +65,8 @@ class DreamerConfig:
     """Environments collected in lockstep with batched policy calls (the paper: 10; Kitchen 5)."""
     compile: bool = False
     """torch.compile the world-model loss (CPU inductor). Measured on 2 CPU cores, 64x64 pixels, batch
-    417 x 6: ~100 s to compile for ~4% per update (pays off after ~170 updates), so off by default."""
+    417 x 6: ~100 s to compile for ~4% per update (pays off after ~170 updates), so off by default.
+    Compiled code draws the RSSM's noise with inductor's own RNG, so its numbers differ from eager's."""
 
 
 class Dreamer(nn.Module):
