@@ -6,9 +6,7 @@ import raps
 from raps.scripted.metaworld import SOLUTIONS, run_solution
 
 SEEDS = range(20)
-#: Measured shortfall: soccer's goal crossbar stops the wrist before the ball reaches the success
-#: radius in some layouts (see README, "Known limits"); its bar is what the script achieves today.
-REQUIRED = {task: 0.9 for task in SOLUTIONS} | {"metaworld-soccer": 0.7}
+REQUIRED = {task: 0.9 for task in SOLUTIONS}
 
 
 @pytest.mark.parametrize("task", sorted(SOLUTIONS))

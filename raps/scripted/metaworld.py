@@ -67,14 +67,13 @@ def hand_insert(env: RapsEnv) -> Iterator[np.ndarray]:
 def soccer(env: RapsEnv) -> Iterator[np.ndarray]:
     s = _Scene(env)
     ball, goal = s.obj, s.goal
-    direction = (goal - ball)[:2] / np.linalg.norm((goal - ball)[:2])
-    behind = ball[:2] - 0.07 * direction
-    yield s.goto(np.r_[behind, 0.1])
-    yield s.goto(np.r_[behind, 0.05])
-    # Dribble the ball along the ball-goal line; the goal's crossbar stops the wrist ~10 cm short of
-    # the goal centre, so the ball only just reaches the success radius (see README, known limits).
-    yield s.goto(np.r_[goal[:2], 0.05])
-    yield s.act("lift", 0.05)
+    # The Sawyer's pads sit either side of the ball along y and are only 3 cm wide, so pushing the ball
+    # lets it slide off sideways. Instead grip it low and drag it along the table into the goal; aim
+    # past the goal centre, since the crossbar stops the wrist with the ball ~3 cm short of it.
+    yield s.goto(np.r_[ball[:2], 0.1])
+    yield s.goto(np.r_[ball[:2], 0.01])
+    yield s.act("grasp", 1.0)
+    yield s.goto(np.r_[goal[0], goal[1] + 0.05, 0.01])
 
 
 def sweep_into(env: RapsEnv) -> Iterator[np.ndarray]:
