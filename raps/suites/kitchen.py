@@ -24,6 +24,7 @@ FrankaKitchen-v1 the target integrates from the true joint positions, not a nois
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import os
 from functools import cache
@@ -177,7 +178,15 @@ def restore_native_actuation(model: mujoco.MjModel) -> None:
 
 
 def build_model() -> tuple[mujoco.MjModel, np.ndarray]:
-    """The kitchen scene with the mocap weld (see the module docstring) and the initial qpos."""
+    """The kitchen scene with the mocap weld (see the module docstring) and the initial qpos: a private
+    copy of the compiled model, so a task may change its own (e.g. `restore_native_actuation`)."""
+    model, init = _compiled_model()
+    return copy.deepcopy(model), init.copy()
+
+
+@cache
+def _compiled_model() -> tuple[mujoco.MjModel, np.ndarray]:
+    # Compiling the scene takes ~0.8 s; every task of a process shares this one, read-only.
     path, init = _scene().path, _scene().init_qpos
     spec = mujoco.MjSpec.from_file(path)
     probe = spec.compile()
