@@ -116,6 +116,8 @@ class RapsEnv(gym.Env):
     # ---- gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if seed is not None:
+            self.task.seed(seed)
         self.task.reset()
         self._t = 0
         self._completed, self._reached = set(), set()

@@ -118,9 +118,9 @@ SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
 
 def run_solution(env, task_id: str) -> tuple[bool, int, list[str]]:
     """Run the scripted solution on a reset env; returns (success at any step, primitives used, names)."""
-    from raps.scripted import kitchen
+    from raps.scripted import kitchen, robosuite
 
-    solutions = {**SOLUTIONS, **kitchen.SOLUTIONS}
+    solutions = {**SOLUTIONS, **kitchen.SOLUTIONS, **robosuite.SOLUTIONS}
     if task_id not in solutions:
         raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(solutions)}")
     u = env.unwrapped

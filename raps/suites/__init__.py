@@ -27,6 +27,7 @@ class SuiteEntry:
 SUITES: dict[str, SuiteEntry] = {
     "metaworld": SuiteEntry("raps.suites.metaworld", "MetaworldTask", None),
     "kitchen": SuiteEntry("raps.suites.kitchen", "KitchenTask", "kitchen"),
+    "robosuite": SuiteEntry("raps.suites.robosuite", "RobosuiteTask", "robosuite"),
 }
 
 

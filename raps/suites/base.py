@@ -47,6 +47,10 @@ class Task:
     #: Simulator steps one native (raw) action runs (its frame skip).
     raw_low_level_steps: int = 1
 
+    def seed(self, seed: int) -> None:
+        """Re-seed the task's own generator (suites with randomized initial states); called by
+        `RapsEnv.reset(seed=...)` before `reset()`. Fixed-goal suites ignore it."""
+
     def reset(self) -> None:
         """Put the simulation in the task's initial state (deterministic for a given task seed)."""
         raise NotImplementedError

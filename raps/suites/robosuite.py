@@ -1,0 +1,213 @@
+"""robosuite 1.5: Lift and Door on any single-arm robosuite robot, OSC position control + gripper.
+
+Task ids are `robosuite-lift` and `robosuite-door`; `robot=` picks the arm (default Panda). The
+environments are robosuite's own (`robosuite.make`), composed, never patched, with the paper's settings:
+OSC_POSITION control (3-DOF, no orientation) + the robot's default gripper, goals in the world frame,
+Lift's controller at 40 Hz (robosuite's default is 20), Door's largest delta per OSC iteration 0.1 m
+(default 0.05), robosuite's initial-state randomization on (object placement and the robot's joint
+noise), `hard_reset=False` so that the MuJoCo model stays the same object across resets.
+
+Seeding: robosuite draws every reset from one generator (`env.rng`), which its placement sampler and
+robots hold by reference. `seed()` re-seeds that generator in place, so `reset(seed=s)` gives the same
+initial state every time, and two envs built with the same seed are the same MDP step for step.
+
+Observations: pixels come from our `FastRenderer` on robosuite's MjModel/MjData, rendered only when an
+observation is due (robosuite's camera observations would render at every control step); the state is
+robot-agnostic (end effector, gripper opening, task objects), so a policy sees the same layout on
+every arm.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from raps.arms.osc import OscArm
+from raps.render import CameraSpec
+from raps.suites.base import SuiteDefaults, Task
+
+if importlib.util.find_spec("robosuite") is None:  # the suite registry turns this into an install hint
+    raise ImportError("robosuite is not installed", name="robosuite")
+
+PRIMITIVES = (
+    "grasp",
+    "release",
+    "lift",
+    "drop",
+    "push",
+    "pull",
+    "shift_right",
+    "shift_left",
+    "move_delta_ee_pose",
+    "top_z_grasp",
+)
+#: The single-arm robots (robosuite 1.5 ships no xArm6); all get the same primitives, with no
+#: per-robot code.
+ROBOTS = ("Panda", "XArm7", "Sawyer", "UR5e", "IIWA", "Jaco", "Kinova3")
+#: The paper's camera for robosuite (robosuite's own front camera over the table).
+CAMERA = CameraSpec(name="agentview")
+
+
+def _steps(move: int, top_z_grasp: int) -> dict[str, int]:
+    """Low-level steps (OSC iterations) per primitive: robosuite grasp 150, release 300 (REFERENCE)."""
+    moves = ("lift", "drop", "push", "pull", "shift_right", "shift_left", "move_delta_ee_pose")
+    return {"grasp": 150, "release": 300, **dict.fromkeys(moves, move), "top_z_grasp": top_z_grasp}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """What one robosuite task needs from us: robosuite's env name and settings, our workspace box."""
+
+    env_name: str
+    control_freq: int
+    max_delta: float  # OSC output_max: largest move per OSC iteration (m)
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]]
+    low_level_steps: dict[str, int]
+    move_range: float
+    env_kwargs: dict = field(default_factory=dict)
+
+
+TASKS: dict[str, TaskSpec] = {
+    # Workspace: the original (0, -0.2, 0.6)-(0.3, 0.2, 1.0) with x from -0.25 instead of 0: robosuite
+    # 1.5 places the cube at x in [-0.03, 0.03] and the arms' hands start at x -0.08 .. -0.22, which a
+    # box from x = 0 would cut off.
+    "lift": TaskSpec("Lift", 40, 0.05, ((-0.25, -0.2, 0.6), (0.3, 0.2, 1.0)), _steps(100, 250), 0.3),
+    "door": TaskSpec("Door", 20, 0.1, ((-0.3, -0.4, 0.8), (0.0, 0.2, 1.3)), _steps(40, 190), 0.3),
+}
+
+
+def task_names() -> list[str]:
+    return list(TASKS)
+
+
+def controller_config(robot: str, max_delta: float) -> dict:
+    """robosuite's BASIC composite controller for `robot` with its arm part replaced by OSC_POSITION
+    (world-frame deltas, `max_delta` metres per iteration); the robot's default gripper controller stays."""
+    from robosuite import load_composite_controller_config
+    from robosuite.controllers import load_part_controller_config
+
+    config = load_composite_controller_config(controller="BASIC", robot=robot)
+    arm = load_part_controller_config(default_controller="OSC_POSITION")
+    arm.update(
+        input_ref_frame="world",
+        output_max=[max_delta] * 3,
+        output_min=[-max_delta] * 3,
+        gripper=config["body_parts"]["right"].get("gripper", {"type": "GRIP"}),
+    )
+    config["body_parts"]["right"] = arm
+    return config
+
+
+def make_robosuite_env(name: str, robot: str, seed: int):
+    """robosuite's own environment for task `name` on `robot`, as `RobosuiteTask` uses it."""
+    import robosuite
+
+    spec = TASKS[name]
+    return robosuite.make(
+        spec.env_name,
+        robots=robot,
+        controller_configs=controller_config(robot, spec.max_delta),
+        has_renderer=False,
+        has_offscreen_renderer=False,
+        use_camera_obs=False,
+        control_freq=spec.control_freq,
+        hard_reset=False,
+        ignore_done=True,
+        horizon=10**9,
+        reward_shaping=False,
+        seed=seed,
+        **spec.env_kwargs,
+    )
+
+
+def _lift_state(env) -> np.ndarray:
+    """Cube position (3), quaternion (w, x, y, z) (4)."""
+    d = env.sim.data._data
+    return np.concatenate([d.xpos[env.cube_body_id], d.xquat[env.cube_body_id]])
+
+
+def _door_state(env) -> np.ndarray:
+    """Door body position (3), handle position (3), hinge angle (1), handle angle (1)."""
+    d = env.sim.data._data
+    handle_q = d.qpos[env.handle_qpos_addr] if env.use_latch else 0.0
+    return np.concatenate(
+        [
+            d.xpos[env.object_body_ids["door"]],
+            d.site_xpos[env.door_handle_site_id],
+            [d.qpos[env.hinge_qpos_addr], handle_q],
+        ]
+    )
+
+
+_OBJECT_STATE: dict[str, tuple[Callable, int]] = {"lift": (_lift_state, 7), "door": (_door_state, 8)}
+
+
+class RobosuiteTask(Task):
+    """One robosuite task on one robot. Success is robosuite's own `_check_success` (Lift: cube more
+    than 4 cm above the table; Door: hinge opened more than 0.3 rad)."""
+
+    def __init__(self, name: str, seed: int = 0, robot: str = "Panda"):
+        if name not in TASKS:
+            raise ValueError(f"unknown robosuite task {name!r}; known: {task_names()}")
+        if robot not in ROBOTS:
+            raise ValueError(f"unknown robot {robot!r} for robosuite tasks; allowed robots: {list(ROBOTS)}")
+        self.name, self.robot, self.spec = name, robot, TASKS[name]
+        self.defaults = SuiteDefaults(
+            primitive_set=PRIMITIVES,
+            low_level_steps=self.spec.low_level_steps,
+            move_range=self.spec.move_range,
+            horizon=5,
+            raw_horizon=500,
+            camera=CAMERA,
+        )
+        self.env = make_robosuite_env(name, robot, seed)
+        sim = self.env.sim
+        self.model, self.data = sim.model._model, sim.data._data
+        substeps = int(self.env.control_timestep / self.env.model_timestep)
+        self.arm = OscArm(sim, self.env.robots[0], *self.spec.workspace, substeps=substeps)
+        self.arm.calibrate_gripper()
+        self._object_state, n_obj = _OBJECT_STATE[name]
+        self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.state_space = spaces.Box(-np.inf, np.inf, (7 + n_obj,), np.float32)
+        self.raw_low_level_steps = 1
+        self.seed(seed)
+
+    def seed(self, seed: int) -> None:
+        """Re-seed robosuite's reset generator in place (its sampler and robot hold it by reference)."""
+        self.env.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+
+    def reset(self) -> None:
+        self.env.reset()
+        self.arm.reset()
+
+    def state(self) -> np.ndarray:
+        """End effector position (3), gripper opening 0..1 (1), end effector minus the task's key point
+        (cube / handle) (3), then the task's object state (see `_lift_state`, `_door_state`)."""
+        mujoco.mj_forward(self.model, self.data)
+        ee = self.arm.ee_pos()
+        obj = self._object_state(self.env)
+        key = obj[:3] if self.name == "lift" else obj[3:6]
+        return np.concatenate([ee, [self.arm.gripper()], ee - key, obj]).astype(np.float32)
+
+    def success(self) -> bool:
+        return bool(self.env._check_success())
+
+    def raw_step(self, action: np.ndarray) -> bool:
+        """One OSC iteration: (dx, dy, dz) in [-1, 1] of the task's largest delta, gripper in [-1, 1]."""
+        self.arm.gripper_cmd = float(action[3])
+        self.arm.control(np.asarray(action, dtype=np.float64))
+        return self.success()
+
+    # Privileged state for scripted solutions and tests (not part of the observation contract).
+    def object_pos(self) -> np.ndarray:
+        """Lift: the cube's centre; Door: the handle site (world frame, m)."""
+        obj = self._object_state(self.env)
+        return (obj[:3] if self.name == "lift" else obj[3:6]).copy()
+
+    def close(self) -> None:
+        self.env.close()
