@@ -6,7 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
-BENCHES = ("overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput", "all")
+BENCHES = (
+    "overhead",
+    "render",
+    "episode",
+    "stop-tolerance",
+    "learning",
+    "dreamer-throughput",
+    "robosuite-overhead",
+    "robosuite-episode",
+    "all",
+)
 
 
 def _demo(args) -> int:
@@ -39,6 +49,11 @@ def _bench(args) -> int:
             episode.run(args.task or "metaworld-drawer-close")
         elif name == "stop-tolerance":
             stop_tolerance.run(args.task or "metaworld-reach")
+        elif name in ("robosuite-overhead", "robosuite-episode"):
+            from raps.bench import robosuite as rs_bench
+
+            bench = rs_bench.overhead if name == "robosuite-overhead" else rs_bench.episode
+            bench(args.task or "robosuite-lift", robot=args.robot or "Panda")
         elif name == "dreamer-throughput":
             from raps.bench import dreamer_throughput
 
@@ -117,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=50,
         help="success probe interval for the overhead benchmark",
     )
+    bench.add_argument("--robot", default=None, help="robosuite-*: the arm (default Panda)")
     bench.add_argument("--obs", default="pixels", choices=["pixels", "state"], help="dreamer-throughput: obs")
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
     bench.add_argument("--seeds", type=_positive, default=3, help="learning: seeds per task and control")

@@ -53,10 +53,12 @@ def _episode(env, rng) -> tuple[float, int, int]:
     return time.perf_counter() - t0, decisions, low
 
 
-def run(task_id: str = "metaworld-drawer-close", episodes: int = 5, write: bool = True) -> dict:
+def run(
+    task_id: str = "metaworld-drawer-close", episodes: int = 5, write: bool = True, robot: str | None = None
+) -> dict:
     rng = np.random.default_rng(0)
-    prim = raps.make(task_id, obs="pixels", control="primitives")
-    raw = raps.make(task_id, obs="pixels", control="raw")
+    prim = raps.make(task_id, obs="pixels", control="primitives", robot=robot)
+    raw = raps.make(task_id, obs="pixels", control="raw", robot=robot)
     p_runs, r_runs = [], []
     for _ in range(episodes):  # interleaved, so both see the same machine load
         p_runs.append(_episode(prim, rng))
@@ -76,9 +78,15 @@ def run(task_id: str = "metaworld-drawer-close", episodes: int = 5, write: bool 
     }
     if write:
         enc_txt = f"{enc * 1e3:.2f} ms (measured, 1 thread)" if enc is not None else "not measured (no torch)"
+        on = f", {robot}" if robot else ""
+        command = (
+            f"raps bench robosuite-episode --task {task_id} --robot {robot}"
+            if robot
+            else (f"raps bench episode --task {task_id}")
+        )
         append_report(
-            f"Episode cost, 64x64 pixels, random policy ({task_id})",
-            f"raps bench episode --task {task_id}",
+            f"Episode cost, 64x64 pixels, random policy ({task_id}{on})",
+            command,
             [
                 f"- primitives: {p_dec} decisions, {p_low:.0f} low-level steps, {p_s:.3f} s/episode",
                 f"- raw: {r_dec} decisions, {r_low:.0f} low-level steps, {r_s:.3f} s/episode",

@@ -185,6 +185,11 @@ def build_specs(
         chosen = [n for n in chosen if n != "move_delta_ee_pose"]
     if not chosen:
         raise ValueError("the primitive set is empty")
+    unsupported = [n for n in chosen if n not in steps]
+    if unsupported:
+        raise ValueError(
+            f"primitive(s) {unsupported} are not available in this suite; available: {sorted(steps)}"
+        )
     specs = []
     for name in chosen:
         arg_names, kinds, desc = PRIMITIVE_ARGS[name]

@@ -31,11 +31,24 @@ def lift(env: RapsEnv) -> Iterator[np.ndarray]:
     yield env.encode_action("lift", 0.15)
 
 
+#: Where the door script meets the lever: this far from the latch axis along the lever (m), and how far
+#: it turns the lever down (rad). The latch frees the door once the lever is down ~1.25 rad.
+LEVER_RADIUS, LEVER_TURN = 0.09, 1.5
+
+
 def door(env: RapsEnv) -> Iterator[np.ndarray]:
-    handle = env.task.object_pos()
-    yield _goto(env, handle + [0.0, 0.0, 0.05])
-    yield _goto(env, handle + [0.0, 0.0, -0.05])
-    yield env.encode_action("shift_left", 0.2)
+    # The open gripper straddles the lever and its palm presses the lever down along the chord of its
+    # arc until the latch is free; then the door-side finger hooks the lever and swings the door open
+    # (+y: the hinge is the door's far edge, the handle comes towards the arm's side). No grasp: a
+    # closed grip fights the lever's rotation, and how hard depends on the gripper's pads.
+    axis, rot = env.task.latch_frame()
+    r = LEVER_RADIUS
+    on_lever = axis + rot @ [r, -0.10, 0.0]
+    turned = axis + rot @ [r * np.cos(LEVER_TURN), -0.10, -r * np.sin(LEVER_TURN)]
+    yield _goto(env, on_lever + [0.0, 0.0, 0.06])
+    yield env.encode_action("drop", float(np.clip(env.arm.ee_pos()[2] - on_lever[2], 0.0, 0.3)))
+    yield env.encode_action("move_delta_ee_pose", *(turned - on_lever))
+    yield env.encode_action("push", 0.25)
 
 
 SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {

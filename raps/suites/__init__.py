@@ -15,19 +15,27 @@ class SuiteEntry:
     module: str
     task_class: str
     extra: str | None  # pip extra that installs it, None if in the base install
+    #: Install command when the extra alone is not enough (None: `pip install 'raps-rl[<extra>]'`).
+    hint: str | None = None
 
     def load(self):
         try:
             return importlib.import_module(self.module)
         except ImportError as e:
-            hint = f"pip install 'raps-rl[{self.extra}]'" if self.extra else "pip install raps-rl"
+            default = f"pip install 'raps-rl[{self.extra}]'" if self.extra else "pip install raps-rl"
+            hint = self.hint or default
             raise ImportError(f"{self.module} needs an optional dependency ({e.name}); {hint}") from e
 
 
 SUITES: dict[str, SuiteEntry] = {
     "metaworld": SuiteEntry("raps.suites.metaworld", "MetaworldTask", None),
     "kitchen": SuiteEntry("raps.suites.kitchen", "KitchenTask", "kitchen"),
-    "robosuite": SuiteEntry("raps.suites.robosuite", "RobosuiteTask", "robosuite"),
+    "robosuite": SuiteEntry(
+        "raps.suites.robosuite",
+        "RobosuiteTask",
+        "robosuite",
+        hint="pip install 'raps-rl[robosuite]' && pip install --no-deps 'robosuite>=1.5,<1.6'",
+    ),
 }
 
 

@@ -209,5 +209,11 @@ class RobosuiteTask(Task):
         obj = self._object_state(self.env)
         return (obj[:3] if self.name == "lift" else obj[3:6]).copy()
 
+    def latch_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """Door only: the lever's (latch body's) position and rotation matrix, world frame. In that
+        frame the lever points along +x, the door is at +y and the lever turns down about +y."""
+        body = self.env.object_body_ids["latch"]
+        return self.data.xpos[body].copy(), self.data.xmat[body].reshape(3, 3).copy()
+
     def close(self) -> None:
         self.env.close()
