@@ -24,10 +24,11 @@ ROBOSUITE_PRIMITIVES = {
     "move_delta_ee_pose",
     "top_z_grasp",
 }
-#: Seeds per (task, arm) for the scripted solutions in CI; RAPS_ROBOSUITE_SEEDS overrides (the slow
-#: test below always runs 20).
-CI_SEEDS = int(os.environ.get("RAPS_ROBOSUITE_SEEDS", "10"))
-SCRIPT_ARMS = ("Panda", "XArm7", "Sawyer")
+#: Randomized seeds per (task, arm) for the scripted solutions: all 20 of the issue run in CI (~3.5 min
+#: on 2 cores); RAPS_ROBOSUITE_SEEDS lowers it for quick local runs.
+SEEDS = int(os.environ.get("RAPS_ROBOSUITE_SEEDS", "20"))
+#: The same script on three arms with three different grippers (Franka hand, xArm gripper, Robotiq 85).
+SCRIPT_ARMS = ("Panda", "XArm7", "UR5e")
 
 
 def test_tasks_layout_and_horizons():
@@ -80,6 +81,9 @@ def test_pixels_rendered_by_us_at_64():
 def test_moves_follow_world_axes_on_every_arm(robot, name, axis, sign):
     env = raps.make("robosuite-lift", obs="state", robot=robot)
     u = env.unwrapped
+    # Arms start at different heights (the XArm7 above Lift's workspace): first to a common point.
+    env.step(u.encode_action("move_delta_ee_pose", *np.clip([0.0, 0.0, 0.93] - u.arm.ee_pos(), -0.3, 0.3)))
+    assert np.abs(u.arm.ee_pos() - [0.0, 0.0, 0.93]).max() < 0.01
     p0 = u.arm.ee_pos()
     env.step(u.encode_action(name, 0.08))
     delta = u.arm.ee_pos() - p0
@@ -140,14 +144,21 @@ def test_bad_actions(control, dim):
     assert not info.get("sim_unstable")
 
 
-def test_raw_step_is_one_osc_iteration():
+def test_raw_step_is_one_osc_iteration_inside_the_workspace():
     env = raps.make("robosuite-lift", obs="state", control="raw")
     u = env.unwrapped
     p0 = u.arm.ee_pos()
     for _ in range(10):
         _, _, _, _, info = env.step(np.array([0.0, 1.0, 0.0, -1.0], np.float32))
     assert info["low_level_steps"] == 1 and info["primitive"] == "raw"
-    assert u.arm.ee_pos()[1] - p0[1] > 0.1  # ten 5 cm goals at 40 Hz move the hand > 10 cm along +y
+    delta = u.arm.ee_pos() - p0
+    # Ten goals 5 cm ahead along +y: the hand follows +y, by less than the ten goals added up (and the
+    # Panda, which starts 1.4 cm above Lift's workspace, comes down into it).
+    assert 0.03 < delta[1] < 0.5 and abs(delta[0]) < 0.01
+    assert u.arm.ee_pos()[2] < u.arm.workspace_high[2] + 0.005
+    for _ in range(150):
+        env.step(np.array([0.0, 1.0, 0.0, -1.0], np.float32))
+    assert u.arm.ee_pos()[1] == pytest.approx(u.arm.workspace_high[1], abs=0.01)  # raw is clipped too
 
 
 def _success_rate(task, robot, seeds):
@@ -164,11 +175,4 @@ def _success_rate(task, robot, seeds):
 @pytest.mark.parametrize("robot", SCRIPT_ARMS)
 @pytest.mark.parametrize("task", ["robosuite-lift", "robosuite-door"])
 def test_scripted_solution_same_script_every_arm(task, robot):
-    assert _success_rate(task, robot, CI_SEEDS) >= 0.9
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", SCRIPT_ARMS)
-@pytest.mark.parametrize("task", ["robosuite-lift", "robosuite-door"])
-def test_scripted_solution_20_seeds(task, robot):
-    assert _success_rate(task, robot, 20) >= 0.9
+    assert _success_rate(task, robot, SEEDS) >= 0.9

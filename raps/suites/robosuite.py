@@ -198,9 +198,17 @@ class RobosuiteTask(Task):
         return bool(self.env._check_success())
 
     def raw_step(self, action: np.ndarray) -> bool:
-        """One OSC iteration: (dx, dy, dz) in [-1, 1] of the task's largest delta, gripper in [-1, 1]."""
-        self.arm.gripper_cmd = float(action[3])
-        self.arm.control(np.asarray(action, dtype=np.float64))
+        """One OSC iteration: (dx, dy, dz) in [-1, 1] of the task's largest delta, gripper in [-1, 1].
+        The goal is clipped to the workspace, as the primitives' targets are."""
+        arm = self.arm
+        ee = arm.ee_pos()
+        goal = np.clip(
+            ee + np.asarray(action[:3], dtype=np.float64) * arm.max_delta,
+            arm.workspace_low,
+            arm.workspace_high,
+        )
+        arm.gripper_cmd = float(action[3])
+        arm.control(np.r_[(goal - ee) / arm.max_delta, arm.gripper_cmd])
         return self.success()
 
     # Privileged state for scripted solutions and tests (not part of the observation contract).
