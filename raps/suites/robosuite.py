@@ -49,8 +49,10 @@ PRIMITIVES = (
 #: The single-arm robots (robosuite 1.5 ships no xArm6); all get the same primitives, with no
 #: per-robot code.
 ROBOTS = ("Panda", "XArm7", "Sawyer", "UR5e", "IIWA", "Jaco", "Kinova3")
-#: The paper's camera for robosuite (robosuite's own front camera over the table).
-CAMERA = CameraSpec(name="agentview")
+#: Lift: robosuite's own `agentview` camera (the one its image observations use by default). Door: a free
+#: camera beside the door (agentview looks at the door edge-on, mostly at the robot's base).
+LIFT_CAMERA = CameraSpec(name="agentview")
+DOOR_CAMERA = CameraSpec(lookat=(-0.2, -0.2, 1.0), distance=1.4, azimuth=200.0, elevation=-25.0)
 
 
 def _steps(move: int, top_z_grasp: int) -> dict[str, int]:
@@ -69,6 +71,7 @@ class TaskSpec:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]]
     low_level_steps: dict[str, int]
     move_range: float
+    camera: CameraSpec
     env_kwargs: dict = field(default_factory=dict)
 
 
@@ -76,8 +79,12 @@ TASKS: dict[str, TaskSpec] = {
     # Workspace: the original (0, -0.2, 0.6)-(0.3, 0.2, 1.0) with x from -0.25 instead of 0: robosuite
     # 1.5 places the cube at x in [-0.03, 0.03] and the arms' hands start at x -0.08 .. -0.22, which a
     # box from x = 0 would cut off.
-    "lift": TaskSpec("Lift", 40, 0.05, ((-0.25, -0.2, 0.6), (0.3, 0.2, 1.0)), _steps(100, 250), 0.3),
-    "door": TaskSpec("Door", 20, 0.1, ((-0.3, -0.4, 0.8), (0.0, 0.2, 1.3)), _steps(40, 190), 0.3),
+    "lift": TaskSpec(
+        "Lift", 40, 0.05, ((-0.25, -0.2, 0.6), (0.3, 0.2, 1.0)), _steps(100, 250), 0.3, LIFT_CAMERA
+    ),
+    "door": TaskSpec(
+        "Door", 20, 0.1, ((-0.3, -0.4, 0.8), (0.0, 0.2, 1.3)), _steps(40, 190), 0.3, DOOR_CAMERA
+    ),
 }
 
 
@@ -163,7 +170,7 @@ class RobosuiteTask(Task):
             move_range=self.spec.move_range,
             horizon=5,
             raw_horizon=500,
-            camera=CAMERA,
+            camera=self.spec.camera,
         )
         self.env = make_robosuite_env(name, robot, seed)
         sim = self.env.sim
