@@ -20,11 +20,25 @@ import raps
 from raps.scripted import kitchen, metaworld
 from raps.scripted.metaworld import run_solution
 
-#: Every scripted solution the demo shows: the paper's six Meta-World tasks and the Kitchen subtasks
-#: scripted so far (the Kitchen ones only when gymnasium-robotics is installed).
+#: Every scripted solution the demo shows: the paper's six Meta-World tasks, the Kitchen subtasks
+#: scripted so far and robosuite Lift (on two arms, the same script) and Door (each suite only when
+#: installed).
 SOLUTIONS = dict(metaworld.SOLUTIONS)
 if "kitchen" in raps.suites.available_suites():
     SOLUTIONS.update(kitchen.SOLUTIONS)
+#: Demo label -> (task id, robot); robot None for the suites without a choice of arm.
+DEMOS: dict[str, tuple[str, str | None]] = {task: (task, None) for task in SOLUTIONS}
+if "robosuite" in raps.suites.available_suites():
+    from raps.scripted import robosuite as _robosuite
+
+    SOLUTIONS.update(_robosuite.SOLUTIONS)
+    DEMOS.update(
+        {
+            "robosuite-lift-Panda": ("robosuite-lift", "Panda"),
+            "robosuite-lift-XArm7": ("robosuite-lift", "XArm7"),
+            "robosuite-door-Panda": ("robosuite-door", "Panda"),
+        }
+    )
 
 
 @dataclass
@@ -42,11 +56,14 @@ class DemoConfig:
     train_task: str = "metaworld-drawer-close"
 
 
-def _episode_frames(task: str, seed: int, cfg: DemoConfig) -> tuple[bool, list[str], list[np.ndarray], list]:
+def _episode_frames(
+    task: str, seed: int, cfg: DemoConfig, robot: str | None = None
+) -> tuple[bool, list[str], list[np.ndarray], list]:
     env = raps.make(
         task,
         obs="state",
         seed=seed,
+        robot=robot,
         render_mode="rgb_array_list",
         render_size=cfg.video_size,
         record_every=cfg.record_every,
@@ -117,26 +134,27 @@ def run(cfg: DemoConfig) -> list[dict]:
     if cfg.train_steps > 0:
         train_part(cfg)
     rows, sheet_rows = [], []
-    for task in sorted(SOLUTIONS):
+    for label in sorted(DEMOS):
+        task, robot = DEMOS[label]
         t0 = time.perf_counter()
-        ok, names, frames, keyframes = _episode_frames(task, 0, cfg)
-        imageio.mimwrite(cfg.out / f"{task}.mp4", frames, fps=30, macro_block_size=16)
+        ok, names, frames, keyframes = _episode_frames(task, 0, cfg, robot)
+        imageio.mimwrite(cfg.out / f"{label}.mp4", frames, fps=30, macro_block_size=16)
         sheet_rows.append([_label(k, ok) for k in keyframes])
         wins = int(ok)
         for seed in range(1, cfg.seeds):
-            env = raps.make(task, obs="state", seed=seed)
+            env = raps.make(task, obs="state", seed=seed, robot=robot)
             wins += run_solution(env, task)[0]
             env.close()
         rows.append(
             {
-                "task": task,
+                "task": label,
                 "success": wins / cfg.seeds,
                 "seeds": cfg.seeds,
                 "primitives": " ".join(names),
                 "seconds": round(time.perf_counter() - t0, 2),
             }
         )
-        print(f"{task:28s} success {wins}/{cfg.seeds}  [{' '.join(names)}]")
+        print(f"{label:28s} success {wins}/{cfg.seeds}  [{' '.join(names)}]")
     width = max(len(r) for r in sheet_rows)
     blank = np.zeros_like(sheet_rows[0][0])
     sheet = np.concatenate(

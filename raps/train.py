@@ -39,6 +39,8 @@ class TrainConfig:
 
     task: str = "metaworld-drawer-close"
     """Task id, see `raps tasks`."""
+    robot: str | None = None
+    """robosuite tasks: the arm (default Panda); other suites take None."""
     algo: Literal["dreamer", "sac", "ppo"] = "sac"
     control: Literal["primitives", "raw"] = "primitives"
     obs: Literal["pixels", "state"] = "state"
@@ -122,7 +124,7 @@ def derive(cfg: TrainConfig) -> Derived:
 
     import raps
 
-    probe = raps.make(cfg.task, control=cfg.control, obs="state", horizon=cfg.horizon)
+    probe = raps.make(cfg.task, control=cfg.control, obs="state", horizon=cfg.horizon, robot=cfg.robot)
     horizon = probe.unwrapped.horizon
     probe.close()
     algo_gamma = {"sac": cfg.sac.gamma, "ppo": cfg.ppo.gamma}.get(cfg.algo)
@@ -141,9 +143,10 @@ def derive(cfg: TrainConfig) -> Derived:
 
 
 def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
-    """The training/eval environment a config describes."""
+    """The training/eval environment a config describes (`env_kwargs` may override the robot)."""
     import raps
 
+    env_kwargs = {"robot": cfg.robot, **env_kwargs}
     return raps.make(
         cfg.task,
         control=cfg.control,
@@ -156,7 +159,8 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
-    return Path("runs") / f"{cfg.task}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}"
+    on = f"-{cfg.robot}" if cfg.robot else ""
+    return Path("runs") / f"{cfg.task}{on}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}"
 
 
 def prepare_run_dir(cfg: TrainConfig) -> Path:

@@ -26,10 +26,16 @@ def test_demo_writes_videos_sheet_and_table(tmp_path, capsys):
         == 0
     )
     assert len(list(out.glob("metaworld-*.mp4"))) == 6 and len(list(out.glob("kitchen-*.mp4"))) == 3
+    # robosuite: Lift on two arms with the same script, and Door.
+    assert {p.name for p in out.glob("robosuite-*.mp4")} == {
+        "robosuite-lift-Panda.mp4",
+        "robosuite-lift-XArm7.mp4",
+        "robosuite-door-Panda.mp4",
+    }
     assert (out / "contact_sheet.png").stat().st_size > 0 and (out / "success.png").exists()
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 9 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    assert len(rows) == 12 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
     assert "success" in capsys.readouterr().out
 
 

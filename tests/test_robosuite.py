@@ -33,7 +33,7 @@ SCRIPT_ARMS = ("Panda", "XArm7", "UR5e")
 
 def test_tasks_layout_and_horizons():
     tasks = raps.list_tasks("robosuite")
-    assert {"robosuite-lift", "robosuite-door"} <= set(tasks)
+    assert set(tasks) == {"robosuite-lift", "robosuite-door", "robosuite-stack", "robosuite-pick-place-can"}
     env = raps.make("robosuite-lift", obs="state")
     u = env.unwrapped
     assert env.action_space.shape == (23,) and u.horizon == 5
@@ -176,3 +176,17 @@ def _success_rate(task, robot, seeds):
 @pytest.mark.parametrize("task", ["robosuite-lift", "robosuite-door"])
 def test_scripted_solution_same_script_every_arm(task, robot):
     assert _success_rate(task, robot, SEEDS) >= 0.9
+
+
+@pytest.mark.parametrize("robot", ["Panda", "XArm7"])
+@pytest.mark.parametrize("task", ["robosuite-stack", "robosuite-pick-place-can"])
+def test_scripted_beyond_the_paper(task, robot):
+    # Stack and PickPlaceCan (not in the paper) with the same primitives: 5 seeds in CI.
+    assert _success_rate(task, robot, 5) >= 0.8
+
+
+def test_every_task_checks_out():
+    for task in raps.list_tasks("robosuite"):
+        env = raps.make(task, obs="state")
+        check_env(env, skip_render_check=True)
+        assert not env.unwrapped.task.success()  # nothing is solved by the initial state

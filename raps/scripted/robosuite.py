@@ -51,7 +51,35 @@ def door(env: RapsEnv) -> Iterator[np.ndarray]:
     yield env.encode_action("push", 0.25)
 
 
+def stack(env: RapsEnv) -> Iterator[np.ndarray]:
+    # Lift's grasp on cube A, up, over cube B, let go just above it.
+    cube = env.task.object_pos()
+    yield _goto(env, np.r_[cube[:2], cube[2] + 0.1])
+    depth = float(np.clip(env.arm.ee_pos()[2] - env.task.object_pos()[2], 0.0, env.task.defaults.move_range))
+    yield env.encode_action("top_z_grasp", depth, 1.0)
+    yield env.encode_action("lift", 0.1)
+    # Cube A's centre ends 2 cm (its half size) + 2.5 cm (cube B's) + 1 cm above cube B's centre.
+    held = env.arm.ee_pos() - env.task.object_pos()
+    yield _goto(env, env.task.target_pos() + [0.0, 0.0, 0.055] + held)
+    yield env.encode_action("release", 1.0)
+
+
+def pick_place_can(env: RapsEnv) -> Iterator[np.ndarray]:
+    # Lift's grasp on the can, then over the bin wall to above its quarter of bin 2 in two moves (the
+    # bins are ~0.5 m apart, one move reaches 0.3 m), and let go.
+    can = env.task.object_pos()
+    yield _goto(env, np.r_[can[:2], can[2] + 0.1])
+    depth = float(np.clip(env.arm.ee_pos()[2] - env.task.object_pos()[2], 0.0, env.task.defaults.move_range))
+    yield env.encode_action("top_z_grasp", depth, 1.0)
+    above = env.task.target_pos() + [0.0, 0.0, 0.2]
+    yield _goto(env, np.r_[(env.arm.ee_pos()[:2] + above[:2]) / 2, above[2]])
+    yield _goto(env, above)
+    yield env.encode_action("release", 1.0)
+
+
 SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
     "robosuite-lift": lift,
     "robosuite-door": door,
+    "robosuite-stack": stack,
+    "robosuite-pick-place-can": pick_place_can,
 }

@@ -85,6 +85,20 @@ TASKS: dict[str, TaskSpec] = {
     "door": TaskSpec(
         "Door", 20, 0.1, ((-0.3, -0.4, 0.8), (0.0, 0.2, 1.3)), _steps(40, 190), 0.3, DOOR_CAMERA
     ),
+    # Beyond the paper: Lift's settings; cubes are placed in x, y in [-0.08, 0.08].
+    "stack": TaskSpec(
+        "Stack", 40, 0.05, ((-0.25, -0.25, 0.6), (0.3, 0.25, 1.0)), _steps(100, 250), 0.3, LIFT_CAMERA
+    ),
+    # Beyond the paper: Lift's settings; the box spans both bins (bin 1 at y -0.25, bin 2 at y 0.28).
+    "pick-place-can": TaskSpec(
+        "PickPlaceCan",
+        40,
+        0.05,
+        ((-0.25, -0.5, 0.8), (0.35, 0.55, 1.15)),
+        _steps(100, 250),
+        0.3,
+        CameraSpec(lookat=(0.1, 0.0, 0.85), distance=1.5, azimuth=180.0, elevation=-45.0),
+    ),
 }
 
 
@@ -151,7 +165,27 @@ def _door_state(env) -> np.ndarray:
     )
 
 
-_OBJECT_STATE: dict[str, tuple[Callable, int]] = {"lift": (_lift_state, 7), "door": (_door_state, 8)}
+def _stack_state(env) -> np.ndarray:
+    """Cube A (the one to stack) position (3), quaternion (4); cube B position (3), quaternion (4)."""
+    d = env.sim.data._data
+    a, b = env.cubeA_body_id, env.cubeB_body_id
+    return np.concatenate([d.xpos[a], d.xquat[a], d.xpos[b], d.xquat[b]])
+
+
+def _pick_place_state(env) -> np.ndarray:
+    """The object's position (3), quaternion (4), and the centre of its target quarter of bin 2 (3)."""
+    d = env.sim.data._data
+    body = env.obj_body_id[env.objects[env.object_id].name]
+    return np.concatenate([d.xpos[body], d.xquat[body], env.target_bin_placements[env.object_id]])
+
+
+#: Task -> (object-state function, its size, index of the key point (the object the hand works on)).
+_OBJECT_STATE: dict[str, tuple[Callable, int, int]] = {
+    "lift": (_lift_state, 7, 0),
+    "door": (_door_state, 8, 3),
+    "stack": (_stack_state, 14, 0),
+    "pick-place-can": (_pick_place_state, 10, 0),
+}
 
 
 class RobosuiteTask(Task):
@@ -178,7 +212,7 @@ class RobosuiteTask(Task):
         substeps = int(self.env.control_timestep / self.env.model_timestep)
         self.arm = OscArm(sim, self.env.robots[0], *self.spec.workspace, substeps=substeps)
         self.arm.calibrate_gripper()
-        self._object_state, n_obj = _OBJECT_STATE[name]
+        self._object_state, n_obj, self._key = _OBJECT_STATE[name]
         self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (7 + n_obj,), np.float32)
         self.raw_low_level_steps = 1
@@ -198,7 +232,7 @@ class RobosuiteTask(Task):
         mujoco.mj_forward(self.model, self.data)
         ee = self.arm.ee_pos()
         obj = self._object_state(self.env)
-        key = obj[:3] if self.name == "lift" else obj[3:6]
+        key = obj[self._key : self._key + 3]
         return np.concatenate([ee, [self.arm.gripper()], ee - key, obj]).astype(np.float32)
 
     def success(self) -> bool:
@@ -220,9 +254,17 @@ class RobosuiteTask(Task):
 
     # Privileged state for scripted solutions and tests (not part of the observation contract).
     def object_pos(self) -> np.ndarray:
-        """Lift: the cube's centre; Door: the handle site (world frame, m)."""
-        obj = self._object_state(self.env)
-        return (obj[:3] if self.name == "lift" else obj[3:6]).copy()
+        """The object the hand works on (Lift: the cube; Door: the handle site; Stack: cube A), world
+        frame, m."""
+        return self._object_state(self.env)[self._key : self._key + 3].copy()
+
+    def target_pos(self) -> np.ndarray:
+        """Where the object goes (Stack: the centre of cube B; PickPlaceCan: the centre of the can's
+        quarter of bin 2 at the bin's floor), world frame, m."""
+        offsets = {"stack": 7, "pick-place-can": 7}
+        if self.name not in offsets:
+            raise ValueError(f"robosuite-{self.name} has no placement target")
+        return self._object_state(self.env)[offsets[self.name] : offsets[self.name] + 3].copy()
 
     def latch_frame(self) -> tuple[np.ndarray, np.ndarray]:
         """Door only: the lever's (latch body's) position and rotation matrix, world frame. In that
