@@ -15,6 +15,7 @@ BENCHES = (
     "dreamer-throughput",
     "robosuite-overhead",
     "robosuite-episode",
+    "robosuite-scripted",
     "all",
 )
 
@@ -49,6 +50,12 @@ def _bench(args) -> int:
             episode.run(args.task or "metaworld-drawer-close")
         elif name == "stop-tolerance":
             stop_tolerance.run(args.task or "metaworld-reach")
+        elif name == "robosuite-scripted":
+            from raps.bench import robosuite as rs_bench
+
+            tasks = tuple(args.task.split(",")) if args.task else ("robosuite-lift", "robosuite-door")
+            robots = tuple(args.robot.split(",")) if args.robot else None
+            rs_bench.scripted(tasks, robots, seeds=args.seeds or 20)
         elif name in ("robosuite-overhead", "robosuite-episode"):
             from raps.bench import robosuite as rs_bench
 
@@ -62,7 +69,7 @@ def _bench(args) -> int:
             from raps.bench import learning
 
             tasks = (args.task,) if args.task else ("metaworld-drawer-close", "metaworld-sweep-into")
-            learning.run(tasks=tasks, seeds=tuple(range(args.seeds)), minutes=args.minutes)
+            learning.run(tasks=tasks, seeds=tuple(range(args.seeds or 3)), minutes=args.minutes)
     return 0
 
 
@@ -132,10 +139,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=50,
         help="success probe interval for the overhead benchmark",
     )
-    bench.add_argument("--robot", default=None, help="robosuite-*: the arm (default Panda)")
+    bench.add_argument(
+        "--robot",
+        default=None,
+        help="robosuite-*: the arm (default Panda); robosuite-scripted: comma-separated (default: all)",
+    )
     bench.add_argument("--obs", default="pixels", choices=["pixels", "state"], help="dreamer-throughput: obs")
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
-    bench.add_argument("--seeds", type=_positive, default=3, help="learning: seeds per task and control")
+    bench.add_argument(
+        "--seeds",
+        type=_positive,
+        default=None,
+        help="learning: seeds per task and control (default 3); robosuite-scripted: seeds (default 20)",
+    )
     bench.set_defaults(func=_bench)
     plot = sub.add_parser("plot", help="learning curves of runs: success vs env steps / wall-clock / updates")
     plot.add_argument("runs", nargs="+", help="run directories")

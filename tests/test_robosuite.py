@@ -190,3 +190,35 @@ def test_every_task_checks_out():
         env = raps.make(task, obs="state")
         check_env(env, skip_render_check=True)
         assert not env.unwrapped.task.success()  # nothing is solved by the initial state
+
+
+def test_train_on_one_arm_eval_on_another(tmp_path):
+    import json
+
+    from raps.agents.sb3 import SACConfig
+    from raps.cli import main
+    from raps.train import TrainConfig, derive, make_env, train
+
+    cfg = TrainConfig(
+        task="robosuite-door",
+        robot="XArm7",
+        algo="sac",
+        total_steps=10,
+        run_dir=tmp_path / "run",
+        device="cpu",
+        log_every=5,
+        eval_every=10,
+        eval_episodes=1,
+        checkpoint_every=10,
+        progress=False,
+        video=False,
+        sac=SACConfig(learning_starts=5, batch_size=4, buffer_size=100, net_arch=(16, 16)),
+    )
+    run = train(cfg)
+    derived = derive(cfg)
+    assert make_env(cfg, derived, 0).unwrapped.task.robot == "XArm7"
+    assert make_env(cfg, derived, 0, robot="UR5e").unwrapped.task.robot == "UR5e"
+    assert main(["eval", "--run", str(run), "--episodes", "1", "--robot", "UR5e"]) == 0
+    stats = json.loads((run / "eval_robosuite-door_UR5e.json").read_text())
+    assert stats["robot"] == "UR5e" and 0.0 <= stats["success"] <= 1.0
+    assert json.loads((run / "config.json").read_text())["config"]["robot"] == "XArm7"

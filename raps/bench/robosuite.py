@@ -65,3 +65,39 @@ def overhead(task_id: str = "robosuite-lift", robot: str = "Panda", repeats: int
 
 def episode(task_id: str = "robosuite-lift", robot: str = "Panda", episodes: int = 3, write: bool = True):
     return episode_bench.run(task_id, episodes=episodes, write=write, robot=robot)
+
+
+def scripted(
+    tasks: tuple[str, ...] = ("robosuite-lift", "robosuite-door"),
+    robots: tuple[str, ...] | None = None,
+    seeds: int = 20,
+    write: bool = True,
+) -> dict:
+    """Success of the scripted solutions (one script per task, the same on every arm) over `seeds`
+    randomized seeds, as an arm x task table: cross-robot transfer at the scripted level."""
+    from raps.scripted.metaworld import run_solution
+    from raps.suites.robosuite import ROBOTS
+
+    robots = robots or ROBOTS
+    table: dict[tuple[str, str], int] = {}
+    for robot in robots:
+        for task in tasks:
+            env = raps.make(task, obs="state", robot=robot)
+            wins = 0
+            for seed in range(seeds):
+                env.reset(seed=seed)
+                wins += run_solution(env, task)[0]
+            env.close()
+            table[(robot, task)] = wins
+            print(f"{robot:8s} {task:26s} {wins}/{seeds}", flush=True)
+    if write:
+        header = "| arm | " + " | ".join(tasks) + " |"
+        lines = [header, "|---" * (len(tasks) + 1) + "|"]
+        for robot in robots:
+            lines.append(f"| {robot} | " + " | ".join(f"{table[(robot, t)]}/{seeds}" for t in tasks) + " |")
+        append_report(
+            f"robosuite scripted solutions across arms (seeds 0-{seeds - 1})",
+            f"raps bench robosuite-scripted --task {','.join(tasks)}",
+            ["Same script per task on every arm, randomized initial states; successes / seeds.", "", *lines],
+        )
+    return {f"{r}/{t}": w for (r, t), w in table.items()}
