@@ -120,7 +120,9 @@ def controller_config(robot: str, max_delta: float) -> dict:
         output_min=[-max_delta] * 3,
         gripper=config["body_parts"]["right"].get("gripper", {"type": "GRIP"}),
     )
-    config["body_parts"]["right"] = arm
+    # Only the arm: the BASIC template also configures torso, head, base and legs, which single-arm
+    # robots lack (robosuite warns once per part otherwise).
+    config["body_parts"] = {"right": arm}
     return config
 
 
