@@ -49,7 +49,6 @@ class OscArm:
         self._open = self._closed = None
         self._action = np.zeros(4)
         self._goal = self.ee_pos()
-        self._remaining = 0
         self.gripper_cmd = -1.0
 
     # ---- read-only state -------------------------------------------------------------------
@@ -62,6 +61,9 @@ class OscArm:
         return q
 
     def gripper(self) -> float:
+        """Opening in the gripper's joint space: 1 at the measured open state, 0 at the state it reaches
+        closing on nothing (holding an object reads in between; for linkage grippers such as the
+        Robotiq's the scale is not linear in finger distance)."""
         if self._open is None:
             raise RuntimeError("OscArm.calibrate_gripper() must run before gripper() is read")
         frac = (self.data.qpos[self._grip_qpos][self._moving] - self._closed) / (self._open - self._closed)
