@@ -89,14 +89,15 @@ TASKS: dict[str, TaskSpec] = {
     "stack": TaskSpec(
         "Stack", 40, 0.05, ((-0.25, -0.25, 0.6), (0.3, 0.25, 1.0)), _steps(100, 250), 0.3, LIFT_CAMERA
     ),
-    # Beyond the paper: Lift's settings; the box spans both bins (bin 1 at y -0.25, bin 2 at y 0.28).
+    # Beyond the paper: Lift's settings; the box spans both bins (bin 1 at y -0.25, bin 2 at y 0.28),
+    # and a move reaches 0.4 m, so that two moves carry the can from anywhere in bin 1 to bin 2.
     "pick-place-can": TaskSpec(
         "PickPlaceCan",
         40,
         0.05,
         ((-0.25, -0.5, 0.8), (0.35, 0.55, 1.15)),
         _steps(100, 250),
-        0.3,
+        0.4,
         CameraSpec(lookat=(0.1, 0.0, 0.85), distance=1.5, azimuth=180.0, elevation=-45.0),
     ),
 }
