@@ -178,11 +178,18 @@ def test_scripted_solution_same_script_every_arm(task, robot):
     assert _success_rate(task, robot, SEEDS) >= 0.9
 
 
+@pytest.mark.parametrize("task,robot", [("robosuite-stack", "XArm7"), ("robosuite-pick-place-can", "Panda")])
+def test_scripted_beyond_the_paper(task, robot):
+    # Stack and PickPlaceCan (not in the paper) with the same primitives: 5 seeds, one arm each, in CI;
+    # the slow test below runs 20 seeds on both arms (measured 20/20 each, docs/reproduction.md).
+    assert _success_rate(task, robot, 5) >= 0.8
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ["Panda", "XArm7"])
 @pytest.mark.parametrize("task", ["robosuite-stack", "robosuite-pick-place-can"])
-def test_scripted_beyond_the_paper(task, robot):
-    # Stack and PickPlaceCan (not in the paper) with the same primitives: 5 seeds in CI.
-    assert _success_rate(task, robot, 5) >= 0.8
+def test_scripted_beyond_the_paper_20_seeds(task, robot):
+    assert _success_rate(task, robot, 20) >= 0.9
 
 
 def test_every_task_checks_out():
