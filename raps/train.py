@@ -42,7 +42,8 @@ class TrainConfig:
     robot: str | None = None
     """robosuite tasks: the arm (default Panda); other suites take None."""
     algo: Literal["dreamer", "sac", "ppo"] = "sac"
-    control: Literal["primitives", "raw"] = "primitives"
+    control: Literal["primitives", "raw", "joint_velocity"] = "primitives"
+    """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only)."""
     obs: Literal["pixels", "state"] = "state"
     total_steps: int = 20_000
     """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
@@ -78,8 +79,11 @@ def validate(cfg: TrainConfig) -> None:
 
     if cfg.algo not in ALGOS:
         raise ValueError(f"algo={cfg.algo!r} is not allowed; choose one of {list(ALGOS)}")
-    if cfg.control not in ("primitives", "raw"):
-        raise ValueError(f"control={cfg.control!r} is not allowed; choose 'primitives' or 'raw'")
+    if cfg.control not in ("primitives", "raw", "joint_velocity"):
+        raise ValueError(
+            f"control={cfg.control!r} is not allowed; choose 'primitives', 'raw' or 'joint_velocity' "
+            "(Kitchen)"
+        )
     if cfg.obs not in ("pixels", "state"):
         raise ValueError(f"obs={cfg.obs!r} is not allowed; choose 'pixels' or 'state'")
     if cfg.device not in ("auto", "cpu", "cuda"):

@@ -12,12 +12,12 @@ from raps.train import TrainConfig, train
 TASK = "metaworld-drawer-close"
 
 
-def tiny(run_dir, algo, control, total=40, **kw):
+def tiny(run_dir, algo, control, total=40, task=TASK, **kw):
     from raps.agents.dreamer.agent import DreamerConfig
     from raps.agents.sb3 import PPOConfig, SACConfig
 
     return TrainConfig(
-        task=TASK,
+        task=task,
         algo=algo,
         control=control,
         obs=kw.pop("obs", "state"),
@@ -148,3 +148,14 @@ def test_bad_cli_values(argv, match, capsys):
 def test_bad_choice_rejected_by_parser(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--algo", "dqn"])
+
+
+def test_sac_trains_on_kitchen_joint_velocity(tmp_path):
+    run = train(tiny(tmp_path / "run", "sac", "joint_velocity", task="kitchen-microwave"))
+    assert int(rows(run)[-1]["env_steps"]) == 40
+    assert json.loads((run / "config.json").read_text())["config"]["control"] == "joint_velocity"
+
+
+def test_joint_velocity_is_kitchen_only(tmp_path):
+    with pytest.raises(ValueError, match="joint_velocity"):
+        train(tiny(tmp_path / "run", "sac", "joint_velocity"))
