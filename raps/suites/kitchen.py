@@ -36,6 +36,7 @@ from gymnasium import spaces
 
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
+from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec, GeometryDetail
 from raps.suites.base import LowLevelControl, SuiteDefaults, Task
 
@@ -44,20 +45,8 @@ if (
 ):  # the suite registry turns this into an install hint
     raise ImportError("gymnasium_robotics is not installed", name="gymnasium_robotics")
 
-PRIMITIVES = (
-    "grasp",
-    "release",
-    "lift",
-    "drop",
-    "push",
-    "pull",
-    "shift_right",
-    "shift_left",
-    "move_delta_ee_pose",
-    "x_twist",
-    "y_twist",
-    "angled_forward_grasp",
-)
+#: The nine shared primitives, then this suite's own (Table 5).
+PRIMITIVES = (*SHARED_PRIMITIVES, "x_twist", "y_twist", "angled_forward_grasp")
 #: Low-level steps (one mocap update + one 2 ms `mj_step` each): the original code's Kitchen numbers.
 LOW_LEVEL_STEPS = {
     "grasp": 200,

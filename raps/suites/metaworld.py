@@ -20,21 +20,12 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.mocap import MocapArm, MocapArmConfig
+from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
 from raps.suites.base import SuiteDefaults, Task
 
-PRIMITIVES = (
-    "grasp",
-    "release",
-    "lift",
-    "drop",
-    "push",
-    "pull",
-    "shift_right",
-    "shift_left",
-    "move_delta_ee_pose",
-    "top_grasp",
-)
+#: The nine shared primitives, then this suite's own (Table 5).
+PRIMITIVES = (*SHARED_PRIMITIVES, "top_grasp")
 
 #: Low-level steps (one mocap update + one 2.5 ms `mj_step` each): the original code's Metaworld numbers.
 LOW_LEVEL_STEPS = {

@@ -28,24 +28,15 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.osc import OscArm
+from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
 from raps.suites.base import SuiteDefaults, Task
 
 if importlib.util.find_spec("robosuite") is None:  # the suite registry turns this into an install hint
     raise ImportError("robosuite is not installed", name="robosuite")
 
-PRIMITIVES = (
-    "grasp",
-    "release",
-    "lift",
-    "drop",
-    "push",
-    "pull",
-    "shift_right",
-    "shift_left",
-    "move_delta_ee_pose",
-    "top_z_grasp",
-)
+#: The nine shared primitives, then this suite's own (Table 5).
+PRIMITIVES = (*SHARED_PRIMITIVES, "top_z_grasp")
 #: The single-arm robots (robosuite 1.5 ships no xArm6); all get the same primitives, with no
 #: per-robot code.
 ROBOTS = ("Panda", "XArm7", "Sawyer", "UR5e", "IIWA", "Jaco", "Kinova3")
