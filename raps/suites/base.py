@@ -17,6 +17,25 @@ from gymnasium import spaces
 from raps.arms.base import Arm
 from raps.render import CameraSpec, GeometryDetail
 
+#: Low-level steps per primitive of the original code's mocap-driven suites (Meta-World, Kitchen; one
+#: mocap update + one `mj_step` each). Kitchen differs only in `grasp` (200 instead of 300).
+MOCAP_LOW_LEVEL_STEPS = {
+    "grasp": 300,
+    "release": 200,
+    "lift": 300,
+    "drop": 300,
+    "push": 300,
+    "pull": 300,
+    "shift_right": 300,
+    "shift_left": 300,
+    "move_delta_ee_pose": 300,
+    "x_twist": 300,
+    "y_twist": 300,
+    "angled_forward_grasp": 1100,
+    "top_z_grasp": 250,
+    "top_grasp": 1500,
+}
+
 
 @dataclass(frozen=True)
 class SuiteDefaults:

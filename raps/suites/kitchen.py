@@ -38,7 +38,7 @@ from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
 from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec, GeometryDetail
-from raps.suites.base import LowLevelControl, SuiteDefaults, Task
+from raps.suites.base import MOCAP_LOW_LEVEL_STEPS, LowLevelControl, SuiteDefaults, Task
 
 if (
     importlib.util.find_spec("gymnasium_robotics") is None
@@ -48,22 +48,7 @@ if (
 #: The nine shared primitives, then this suite's own (Table 5).
 PRIMITIVES = (*SHARED_PRIMITIVES, "x_twist", "y_twist", "angled_forward_grasp")
 #: Low-level steps (one mocap update + one 2 ms `mj_step` each): the original code's Kitchen numbers.
-LOW_LEVEL_STEPS = {
-    "grasp": 200,
-    "release": 200,
-    "lift": 300,
-    "drop": 300,
-    "push": 300,
-    "pull": 300,
-    "shift_right": 300,
-    "shift_left": 300,
-    "move_delta_ee_pose": 300,
-    "x_twist": 300,
-    "y_twist": 300,
-    "angled_forward_grasp": 1100,
-    "top_z_grasp": 250,
-    "top_grasp": 1500,
-}
+LOW_LEVEL_STEPS = {**MOCAP_LOW_LEVEL_STEPS, "grasp": 200}
 #: The paper's Kitchen camera.
 CAMERA = CameraSpec(lookat=(-0.2, 0.5, 2.0), distance=2.2, azimuth=70.0, elevation=-35.0)
 #: The original workspace clip for the hand target (world frame, m).

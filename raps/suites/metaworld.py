@@ -22,28 +22,13 @@ from gymnasium import spaces
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
-from raps.suites.base import SuiteDefaults, Task
+from raps.suites.base import MOCAP_LOW_LEVEL_STEPS, SuiteDefaults, Task
 
 #: The nine shared primitives, then this suite's own (Table 5).
 PRIMITIVES = (*SHARED_PRIMITIVES, "top_grasp")
 
 #: Low-level steps (one mocap update + one 2.5 ms `mj_step` each): the original code's Metaworld numbers.
-LOW_LEVEL_STEPS = {
-    "grasp": 300,
-    "release": 200,
-    "lift": 300,
-    "drop": 300,
-    "push": 300,
-    "pull": 300,
-    "shift_right": 300,
-    "shift_left": 300,
-    "move_delta_ee_pose": 300,
-    "x_twist": 300,
-    "y_twist": 300,
-    "angled_forward_grasp": 1100,
-    "top_z_grasp": 250,
-    "top_grasp": 1500,
-}
+LOW_LEVEL_STEPS = dict(MOCAP_LOW_LEVEL_STEPS)
 
 #: A view from the front-right corner, above the table, that keeps the whole arm, the objects and the
 #: goal region in frame at 64x64 (Meta-World's named corner cameras render upside down in v3 and crop
