@@ -99,6 +99,7 @@ def validate(cfg: TrainConfig) -> None:
         value = getattr(cfg, name)
         if not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    _validate_demos(cfg)
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
     tasks = raps.list_tasks()
@@ -109,6 +110,23 @@ def validate(cfg: TrainConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
+
+
+def _validate_demos(cfg: TrainConfig) -> None:
+    demos = cfg.sac.demos
+    if not isinstance(demos, int) or isinstance(demos, bool) or demos < 0:
+        raise ValueError(f"sac.demos must be a non-negative integer, got {demos!r}")
+    if demos and cfg.algo == "sac":
+        from raps.scripted import solutions
+
+        if cfg.control != "primitives":
+            raise ValueError(
+                "sac.demos needs control='primitives' (the scripted solutions are primitive actions)"
+            )
+        if cfg.task not in solutions():
+            raise ValueError(
+                f"sac.demos: no scripted solution for {cfg.task!r}; scripted tasks: {sorted(solutions())}"
+            )
 
 
 @dataclass(frozen=True)

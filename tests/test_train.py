@@ -159,3 +159,40 @@ def test_sac_trains_on_kitchen_joint_velocity(tmp_path):
 def test_joint_velocity_is_kitchen_only(tmp_path):
     with pytest.raises(ValueError, match="joint_velocity"):
         train(tiny(tmp_path / "run", "sac", "joint_velocity"))
+
+
+def test_sac_demonstrations_enter_the_replay_buffer(tmp_path):
+    import dataclasses
+    import pickle
+
+    base = tiny(tmp_path / "d", "sac", "primitives", total=20)
+    cfg = dataclasses.replace(base, sac=dataclasses.replace(base.sac, demos=2))
+    run = train(cfg)
+    demos = json.loads((run / "demos.json").read_text())
+    # The scripted drawer-close solution: 3 primitives per episode, and it succeeds.
+    assert demos["episodes"] == 2 and demos["successes"] == 2 and demos["env_steps"] == 6
+    with open(run / "checkpoints" / "step_20" / "replay_buffer.pkl", "rb") as f:
+        buffer = pickle.load(f)
+    assert buffer.size() == 6 + 20
+    # The demonstrations come first, with the success reward the script earned.
+    assert buffer.rewards[:6].max() == 1.0
+    # Resuming keeps the stored demonstrations and does not record new ones.
+    train(dataclasses.replace(cfg, total_steps=40, resume=True))
+    with open(run / "checkpoints" / "step_40" / "replay_buffer.pkl", "rb") as f:
+        assert pickle.load(f).size() == 6 + 40
+
+
+@pytest.mark.parametrize(
+    "demos,control,task,match",
+    [
+        (-1, "primitives", TASK, "non-negative integer"),
+        (2, "raw", TASK, "control='primitives'"),
+        (2, "primitives", "metaworld-reach", "no scripted solution"),
+    ],
+)
+def test_bad_demonstration_settings(tmp_path, demos, control, task, match):
+    import dataclasses
+
+    base = tiny(tmp_path / "d", "sac", control, task=task)
+    with pytest.raises(ValueError, match=match):
+        train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, demos=demos)))

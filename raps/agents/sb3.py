@@ -36,6 +36,10 @@ class SACConfig:
     """Entropy temperature: learned, starting at 0.1 (RAD/CURL's initial temperature)."""
     gamma: float | None = None
     """Discount; None = 1 - 1/H over primitives (the paper), 0.99 for raw actions."""
+    demos: int = 0
+    """Episodes of the task's scripted primitive solution put into the replay buffer before training
+    (0: none, the paper's setting). For sparse-reward tasks that random exploration almost never
+    solves; set `learning_starts` low with it. Over primitives only."""
 
 
 @dataclass

@@ -240,6 +240,10 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         metrics.start(keep_rows_upto=None)
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
+    if cfg.algo == "sac" and cfg.sac.demos and ckpt is None:
+        # After the callback exists, so that the recorded wall-clock includes the demonstrations.
+        stats = add_demonstrations(model, cfg, derived)
+        (run / "demos.json").write_text(json.dumps(stats, indent=2))
     # Whole episodes (and PPO rollouts) only, so that the last checkpoint is an exact resume point.
     total = -(-cfg.total_steps // derived.quantum) * derived.quantum
     remaining = total - model.num_timesteps
@@ -250,6 +254,43 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         write_video(model, cfg, derived, run, model.num_timesteps)
     venv.close()
     eval_venv.close()
+
+
+def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> dict:
+    """Run the task's scripted solution `cfg.sac.demos` times on a separate env with the training seed
+    (the same task; the training env's generators are untouched) and store every transition in the
+    replay buffer, as SAC's own collection would. Returns what it cost and how often it succeeded."""
+    from raps.scripted import solutions
+
+    script = solutions()[cfg.task]
+    venv = make_vec_env(cfg, derived, 1, cfg.seed)
+    env = _base_env(venv)
+    t0 = time.perf_counter()
+    steps = low = successes = 0
+    for _ in range(cfg.sac.demos):
+        obs = venv.reset()
+        success = False
+        for action in script(env):
+            action = np.asarray(action, dtype=np.float32)[None]
+            next_obs, reward, dones, infos = venv.step(action)
+            # On the episode's last step the VecEnv has already reset: its true last observation is here.
+            stored_next = infos[0]["terminal_observation"][None] if dones[0] else next_obs
+            model.replay_buffer.add(obs, stored_next, action, reward, dones, infos)
+            obs = next_obs
+            steps += 1
+            low += int(infos[0]["low_level_steps"])
+            success = success or bool(infos[0]["success"])
+            if dones[0]:
+                break
+        successes += success
+    venv.close()
+    return {
+        "episodes": cfg.sac.demos,
+        "successes": successes,
+        "env_steps": steps,
+        "low_level_steps": low,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
 
 
 def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:

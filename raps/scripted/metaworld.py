@@ -117,9 +117,9 @@ SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
 
 def run_solution(env, task_id: str) -> tuple[bool, int, list[str]]:
     """Run the scripted solution on a reset env; returns (success at any step, primitives used, names)."""
-    from raps.scripted import kitchen, robosuite
+    from raps.scripted import solutions as all_solutions
 
-    solutions = {**SOLUTIONS, **kitchen.SOLUTIONS, **robosuite.SOLUTIONS}
+    solutions = all_solutions()
     if task_id not in solutions:
         raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(solutions)}")
     u = env.unwrapped
