@@ -299,11 +299,15 @@ def train(cfg: TrainConfig) -> Path:
         run = prepare_run_dir(cfg)
         saved = json.loads((run / "config.json").read_text())
         resumed = config_from_json(saved)
-        # The saved run defines the experiment; only the length may grow on resume.
+        # The saved run defines the experiment; only the length (steps, wall-clock budget) may grow.
+        minutes = resumed.max_minutes
+        if cfg.max_minutes is not None and minutes is not None:
+            minutes = max(minutes, cfg.max_minutes)
         cfg = dataclasses.replace(
             resumed,
             resume=True,
             total_steps=max(cfg.total_steps, resumed.total_steps),
+            max_minutes=minutes,
             progress=cfg.progress,
             run_dir=run,
         )

@@ -196,3 +196,13 @@ def test_bad_demonstration_settings(tmp_path, demos, control, task, match):
     base = tiny(tmp_path / "d", "sac", control, task=task)
     with pytest.raises(ValueError, match=match):
         train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, demos=demos)))
+
+
+def test_resume_can_extend_the_time_budget(tmp_path):
+    # A run stopped by its wall-clock budget continues when the resume grants more time.
+    run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
+    stopped = int(rows(run)[-1]["env_steps"])
+    assert stopped < 40
+    train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=10.0, resume=True))
+    assert int(rows(run)[-1]["env_steps"]) == 40
+    assert json.loads((run / "config.json").read_text())["config"]["max_minutes"] == 10.0

@@ -127,7 +127,13 @@ class RunCallback(BaseCallback):
         # Called after the previous update: the state here is what a resumed run starts from.
         step = self.model.num_timesteps
         budget = self.cfg.max_minutes
-        if budget is not None and step % self.derived.quantum == 0 and self.elapsed() > 60.0 * budget:
+        # Never at step 0: a run stops at an episode boundary it reached, with a checkpoint to resume from.
+        if (
+            budget is not None
+            and step > 0
+            and step % self.derived.quantum == 0
+            and self.elapsed() > 60.0 * budget
+        ):
             self.boundary(step, final=True)  # wrap up here; the next step tells SB3 to stop
             self.out_of_time = True
             return
