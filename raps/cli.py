@@ -118,7 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("train", help="train dreamer / sac / ppo on a task (raps train --help)", add_help=False)
     sub.add_parser("eval", help="evaluate a run's latest checkpoint (raps eval --help)", add_help=False)
-    demo = sub.add_parser("demo", help="scripted primitive solutions of six Meta-World tasks: videos + plots")
+    demo = sub.add_parser(
+        "demo",
+        help="a short SAC run over primitives, then the scripted solutions of every suite: videos + plots",
+    )
     demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
     demo.add_argument("--seeds", type=_positive, default=5, help="seeds per task for the success table")
     demo.add_argument("--video-size", type=_positive, default=256, help="video frame edge in pixels")

@@ -1,5 +1,6 @@
 """`raps demo`: a short SAC run over primitives (learning curve + eval video), then scripted primitive
-solutions of the paper's six Meta-World tasks and of the Kitchen subtasks scripted so far, on the CPU.
+solutions of the paper's six Meta-World tasks, the nine Kitchen tasks and robosuite Lift (two arms) and
+Door, on the CPU (each suite only when it is installed).
 
 Writes, under the output directory: `sac-run/` and `learning_curve.png`, one mp4 per scripted task
 (low-level frames, so the motion of every primitive is visible), a PNG contact sheet (one row per task:
@@ -20,8 +21,8 @@ import raps
 from raps.scripted import kitchen, metaworld
 from raps.scripted.metaworld import run_solution
 
-#: Every scripted solution the demo shows: the paper's six Meta-World tasks, the Kitchen subtasks
-#: scripted so far and robosuite Lift (on two arms, the same script) and Door (each suite only when
+#: Every scripted solution the demo shows: the paper's six Meta-World tasks, the nine Kitchen tasks
+#: and robosuite Lift (on two arms, the same script) and Door (each suite only when
 #: installed).
 SOLUTIONS = dict(metaworld.SOLUTIONS)
 if "kitchen" in raps.suites.available_suites():
