@@ -127,9 +127,15 @@ class RapsEnv(gym.Env):
     # ---- gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        options = dict(options or {})
+        offset = options.pop("start_offset", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}; RapsEnv.reset accepts start_offset")
         if seed is not None:
             self.task.seed(seed)
         self.task.reset()
+        if offset is not None:
+            self._move_start(offset)
         self._t = 0
         self._completed, self._reached = set(), set()
         self._bad_qacc = self._qacc_warnings()
@@ -137,6 +143,18 @@ class RapsEnv(gym.Env):
         if self.render_mode == "rgb_array_list":
             self._record()
         return self._observe(), {}
+
+    def _move_start(self, offset) -> None:
+        """Reset option start_offset: before the episode, move the hand by `offset` (world, m) with the
+        gripper open, for as many low-level steps as a move_delta_ee_pose (so that episodes can start
+        from other hand positions than the scene's one reset pose)."""
+        offset = np.asarray(offset, dtype=np.float64)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"start_offset must be 3 finite numbers (m), got {offset!r}")
+        steps = self.task.defaults.low_level_steps["move_delta_ee_pose"]
+        self.arm.start_phase(offset, None, -1.0, steps)
+        self.arm.step(steps)
+        self.task.start_moved()
 
     def step(self, action):
         if self._low_level is not None:

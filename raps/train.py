@@ -116,6 +116,14 @@ def _validate_demos(cfg: TrainConfig) -> None:
     demos = cfg.sac.demos
     if not isinstance(demos, int) or isinstance(demos, bool) or demos < 0:
         raise ValueError(f"sac.demos must be a non-negative integer, got {demos!r}")
+    bc_steps = cfg.sac.bc_steps
+    if not isinstance(bc_steps, int) or isinstance(bc_steps, bool) or bc_steps < 0:
+        raise ValueError(f"sac.bc_steps must be a non-negative integer, got {bc_steps!r}")
+    noise = cfg.sac.demo_start_noise
+    if not isinstance(noise, (int, float)) or not 0.0 <= noise <= 0.5:
+        raise ValueError(f"sac.demo_start_noise must be between 0 and 0.5 (m), got {noise!r}")
+    if bc_steps and not demos:
+        raise ValueError("sac.bc_steps clones the demonstrations: it needs sac.demos > 0")
     if demos and cfg.algo == "sac":
         from raps.scripted import solutions
 

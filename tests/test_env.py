@@ -69,6 +69,19 @@ def test_seed_fixes_the_task():
     assert np.array_equal(s0, again) and not np.allclose(s0, s1)
 
 
+def test_reset_option_start_offset_moves_the_hand():
+    env = raps.make(TASK, obs="state", seed=0)
+    home = env.reset()[0][:3]
+    moved = env.reset(options={"start_offset": [0.05, -0.04, 0.03]})[0][:3]
+    assert np.allclose(moved - home, [0.05, -0.04, 0.03], atol=0.01)
+    # The option holds for that reset only.
+    assert np.allclose(env.reset()[0][:3], home, atol=1e-6)
+    with pytest.raises(ValueError, match="start_offset must be 3 finite numbers"):
+        env.reset(options={"start_offset": [0.1, np.nan, 0.0]})
+    with pytest.raises(ValueError, match="unknown reset option.*start_offset"):
+        env.reset(options={"offset": [0.0, 0.0, 0.0]})
+
+
 @pytest.mark.parametrize("control,dim", [("primitives", 25), ("raw", 4)])
 def test_bad_actions_raise(control, dim):
     env = raps.make(TASK, control=control, obs="state")

@@ -4,6 +4,7 @@ import csv
 import json
 import zipfile
 
+import numpy as np
 import pytest
 
 from raps.cli import main
@@ -206,3 +207,45 @@ def test_resume_can_extend_the_time_budget(tmp_path):
     train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=10.0, resume=True))
     assert int(rows(run)[-1]["env_steps"]) == 40
     assert json.loads((run / "config.json").read_text())["config"]["max_minutes"] == 10.0
+
+
+def test_behaviour_cloning_reproduces_the_scripted_solution(tmp_path, capsys):
+    import dataclasses
+
+    base = tiny(tmp_path / "bc", "sac", "primitives", total=5)
+    # No RL update at all (learning_starts > total_steps): the policy is the cloned actor.
+    sac = dataclasses.replace(base.sac, demos=1, bc_steps=1500, learning_starts=100, net_arch=(64, 64))
+    run = train(dataclasses.replace(base, sac=sac))
+    bc = json.loads((run / "demos.json").read_text())["bc"]
+    assert bc["mse_after"] < 0.01 < bc["mse_before"]
+    assert main(["eval", "--run", str(run), "--episodes", "1"]) == 0
+    out = json.loads((run / f"eval_{TASK}.json").read_text())
+    assert out["success"] == 1.0
+    # The cloned policy calls the script's primitives (drawer-close: move, move, push... as scripted).
+    from raps.scripted.metaworld import SOLUTIONS
+
+    assert SOLUTIONS[TASK] is not None and sum(out["usage"].values()) == 5
+
+
+def test_demonstrations_from_offset_starts(tmp_path):
+    import dataclasses
+    import pickle
+
+    base = tiny(tmp_path / "n", "sac", "primitives", total=5)
+    sac = dataclasses.replace(base.sac, demos=3, demo_start_noise=0.05, learning_starts=100)
+    run = train(dataclasses.replace(base, sac=sac))
+    with open(run / "checkpoints" / "step_5" / "replay_buffer.pkl", "rb") as f:
+        buffer = pickle.load(f)
+    # Each demonstration starts from its own hand position (the first observation's first 3 entries).
+    starts = buffer.observations[[0, 3, 6], 0, :3]
+    assert len({tuple(np.round(s, 4)) for s in starts}) == 3
+    with pytest.raises(ValueError, match="demo_start_noise must be between 0 and 0.5"):
+        train(dataclasses.replace(base, sac=dataclasses.replace(sac, demo_start_noise=2.0)))
+
+
+def test_bc_steps_need_demonstrations(tmp_path):
+    import dataclasses
+
+    base = tiny(tmp_path / "b", "sac", "primitives")
+    with pytest.raises(ValueError, match="needs sac.demos"):
+        train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, bc_steps=10)))

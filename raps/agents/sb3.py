@@ -40,6 +40,14 @@ class SACConfig:
     """Episodes of the task's scripted primitive solution put into the replay buffer before training
     (0: none, the paper's setting). For sparse-reward tasks that random exploration almost never
     solves; set `learning_starts` low with it. Over primitives only."""
+    demo_start_noise: float = 0.0
+    """Each demonstration starts with the hand moved by a uniform random offset of up to this many m per
+    axis (reset option `start_offset`), so that the demonstrations cover more start states than the
+    scene's one reset pose (0: from the reset pose)."""
+    bc_steps: int = 0
+    """Gradient steps of behaviour cloning (squared error of the actor's deterministic action to the
+    demonstrated one) before SAC starts, on the demonstrations only (0: none)."""
+    bc_learning_rate: float = 1e-3
 
 
 @dataclass

@@ -248,7 +248,11 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
     if cfg.algo == "sac" and cfg.sac.demos and ckpt is None:
         # After the callback exists, so that the recorded wall-clock includes the demonstrations.
-        stats = add_demonstrations(model, cfg, derived)
+        stats, demo_obs, demo_actions = add_demonstrations(model, cfg, derived)
+        if cfg.sac.bc_steps:
+            stats["bc"] = clone_behaviour(
+                model, demo_obs, demo_actions, cfg.sac.bc_steps, cfg.sac.bc_learning_rate
+            )
         (run / "demos.json").write_text(json.dumps(stats, indent=2))
     # Whole episodes (and PPO rollouts) only, so that the last checkpoint is an exact resume point.
     total = -(-cfg.total_steps // derived.quantum) * derived.quantum
@@ -262,7 +266,7 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     eval_venv.close()
 
 
-def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> dict:
+def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> tuple[dict, np.ndarray, np.ndarray]:
     """Run the task's scripted solution `cfg.sac.demos` times on a separate env with the training seed
     (the same task; the training env's generators are untouched) and store every transition in the
     replay buffer, as SAC's own collection would. Returns what it cost and how often it succeeded."""
@@ -273,15 +277,22 @@ def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> dict:
     env = _base_env(venv)
     t0 = time.perf_counter()
     steps = low = successes = 0
+    seen_obs, seen_actions = [], []  # of the successful demonstrations: what behaviour cloning fits
+    noise = cfg.sac.demo_start_noise
+    rng = np.random.default_rng([cfg.seed, 7])  # the demonstrations' own generator (start offsets)
     for _ in range(cfg.sac.demos):
+        if noise:
+            venv.set_options({"start_offset": rng.uniform(-noise, noise, 3)})
         obs = venv.reset()
-        success = False
+        success, episode_obs, episode_actions = False, [], []
         for action in script(env):
             action = np.asarray(action, dtype=np.float32)[None]
             next_obs, reward, dones, infos = venv.step(action)
             # On the episode's last step the VecEnv has already reset: its true last observation is here.
             stored_next = infos[0]["terminal_observation"][None] if dones[0] else next_obs
             model.replay_buffer.add(obs, stored_next, action, reward, dones, infos)
+            episode_obs.append(obs[0])
+            episode_actions.append(action[0])
             obs = next_obs
             steps += 1
             low += int(infos[0]["low_level_steps"])
@@ -289,12 +300,49 @@ def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> dict:
             if dones[0]:
                 break
         successes += success
+        if success:
+            seen_obs += episode_obs
+            seen_actions += episode_actions
     venv.close()
-    return {
+    stats = {
         "episodes": cfg.sac.demos,
         "successes": successes,
         "env_steps": steps,
         "low_level_steps": low,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+    if cfg.sac.bc_steps and not seen_obs:
+        raise RuntimeError(f"none of the {cfg.sac.demos} demonstrations succeeded: nothing to clone")
+    return stats, np.asarray(seen_obs), np.asarray(seen_actions)
+
+
+def clone_behaviour(model, obs: np.ndarray, actions: np.ndarray, steps: int, lr: float) -> dict:
+    """Fit SAC's actor to the successful demonstrations: squared error of its deterministic action
+    (tanh of the Gaussian's mean; full batch, its own Adam, so SAC's optimizer state starts fresh). A
+    likelihood loss spends itself shrinking the std of the dimensions that never vary and underfits the
+    primitive choice. Returns the mean squared error before and after."""
+    from stable_baselines3.common.utils import obs_as_tensor
+
+    actor = model.actor
+    obs_t = obs_as_tensor(obs, model.device)
+    actions_t = torch.as_tensor(actions, device=model.device)
+    opt = torch.optim.Adam(actor.parameters(), lr=lr)
+    t0 = time.perf_counter()
+
+    def error() -> torch.Tensor:
+        mean, _, _ = actor.get_action_dist_params(obs_t)
+        return ((torch.tanh(mean) - actions_t) ** 2).sum(-1).mean()
+
+    first = float(error().item())
+    for _ in range(steps):
+        loss = error()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    return {
+        "steps": steps,
+        "mse_before": first,
+        "mse_after": float(error().item()),
         "seconds": round(time.perf_counter() - t0, 3),
     }
 

@@ -93,6 +93,10 @@ class Task:
         """Put the simulation in the task's initial state (deterministic for a given task seed)."""
         raise NotImplementedError
 
+    def start_moved(self) -> None:
+        """Called after the hand was moved before the episode (reset option start_offset): a task that
+        keeps reset-time observation state brings it up to date here."""
+
     def state(self) -> np.ndarray:
         """Low-dimensional observation (float32), consistent with `state_space`."""
         raise NotImplementedError

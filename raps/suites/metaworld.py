@@ -101,6 +101,14 @@ class MetaworldTask(Task):
         self._state = obs.astype(np.float32)
         self.arm.reset()
 
+    def start_moved(self) -> None:
+        # As Meta-World's reset does: the previous-frame half of the observation equals the current one.
+        mujoco.mj_forward(self.model, self.data)
+        obs = self.env._get_obs()
+        self.env._prev_obs = obs[:18].copy()
+        obs[18:36] = self.env._prev_obs
+        self._state = obs.astype(np.float32)
+
     def state(self) -> np.ndarray:
         """Meta-World's 39-D observation: hand, gripper, objects now and at the previous decision, goal."""
         if self._state is None:
