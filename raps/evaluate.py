@@ -55,8 +55,12 @@ def evaluate_run(ec: EvalConfig) -> dict:
             from raps.agents.sb3_trainer import write_video
 
             write_video(model, cfg, derived, run, int(ckpt.name.split("_")[1]))
-    stats.update({"run": str(run), "checkpoint": ckpt.name, "task": cfg.task, "robot": ec.robot})
-    out = run / f"eval_{cfg.task}{'_' + ec.robot if ec.robot else ''}.json"
+    stats.update(
+        {"run": str(run), "checkpoint": ckpt.name, "task": cfg.task, "robot": ec.robot, "seed": cfg.seed}
+    )
+    # One file per (task, robot, seed): evaluations with different settings never overwrite each other.
+    suffix = (f"_{ec.robot}" if ec.robot else "") + (f"_seed{ec.seed}" if ec.seed is not None else "")
+    out = run / f"eval_{cfg.task}{suffix}.json"
     out.write_text(json.dumps(stats, indent=2))
     print(
         f"{cfg.task} ({ckpt.name}, {ec.episodes} episodes): success {stats['success']:.2f}, "

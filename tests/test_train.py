@@ -130,6 +130,10 @@ def test_eval_reports_usage(tmp_path, capsys):
     assert main(["eval", "--run", str(run), "--episodes", "2"]) == 0
     out = json.loads((run / f"eval_{TASK}.json").read_text())
     assert out["episodes"] == 2 and sum(out["usage"].values()) == 10 and 1 <= out["unique_per_episode"] <= 5
+    # Another task seed writes its own file, next to the first.
+    assert main(["eval", "--run", str(run), "--episodes", "1", "--seed", "3"]) == 0
+    assert json.loads((run / f"eval_{TASK}_seed3.json").read_text())["seed"] == 3
+    assert json.loads((run / f"eval_{TASK}.json").read_text()) == out
 
 
 @pytest.mark.parametrize(
