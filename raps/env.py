@@ -131,6 +131,10 @@ class RapsEnv(gym.Env):
         offset = options.pop("start_offset", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; RapsEnv.reset accepts start_offset")
+        if offset is not None:
+            offset = np.asarray(offset, dtype=np.float64)
+            if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+                raise ValueError(f"start_offset must be 3 finite numbers (m), got {offset!r}")
         if seed is not None:
             self.task.seed(seed)
         self.task.reset()
@@ -145,12 +149,10 @@ class RapsEnv(gym.Env):
         return self._observe(), {}
 
     def _move_start(self, offset) -> None:
-        """Reset option start_offset: before the episode, move the hand by `offset` (world, m) with the
-        gripper open, for as many low-level steps as a move_delta_ee_pose (so that episodes can start
-        from other hand positions than the scene's one reset pose)."""
-        offset = np.asarray(offset, dtype=np.float64)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"start_offset must be 3 finite numbers (m), got {offset!r}")
+        """Reset option start_offset: before the episode, move the hand toward its position + `offset`
+        (world, m; the target is clipped to the arm's workspace) with the gripper open, for as many
+        low-level steps as a move_delta_ee_pose (so that episodes can start from other hand positions
+        than the scene's one reset pose)."""
         steps = self.task.defaults.low_level_steps["move_delta_ee_pose"]
         self.arm.start_phase(offset, None, -1.0, steps)
         self.arm.step(steps)

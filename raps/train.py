@@ -99,12 +99,12 @@ def validate(cfg: TrainConfig) -> None:
         value = getattr(cfg, name)
         if not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    _validate_demos(cfg)
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
     tasks = raps.list_tasks()
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
+    _validate_demos(cfg, tasks)
     if cfg.device == "cuda":
         import torch
 
@@ -112,29 +112,34 @@ def validate(cfg: TrainConfig) -> None:
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
 
 
-def _validate_demos(cfg: TrainConfig) -> None:
-    demos = cfg.sac.demos
-    if not isinstance(demos, int) or isinstance(demos, bool) or demos < 0:
-        raise ValueError(f"sac.demos must be a non-negative integer, got {demos!r}")
-    bc_steps = cfg.sac.bc_steps
-    if not isinstance(bc_steps, int) or isinstance(bc_steps, bool) or bc_steps < 0:
-        raise ValueError(f"sac.bc_steps must be a non-negative integer, got {bc_steps!r}")
-    noise = cfg.sac.demo_start_noise
+def _validate_demos(cfg: TrainConfig, tasks: list[str]) -> None:
+    sac = cfg.sac
+    for name in ("demos", "bc_steps"):
+        value = getattr(sac, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise ValueError(f"sac.{name} must be a non-negative integer, got {value!r}")
+    noise, lr = sac.demo_start_noise, sac.bc_learning_rate
     if not isinstance(noise, (int, float)) or not 0.0 <= noise <= 0.5:
         raise ValueError(f"sac.demo_start_noise must be between 0 and 0.5 (m), got {noise!r}")
-    if bc_steps and not demos:
-        raise ValueError("sac.bc_steps clones the demonstrations: it needs sac.demos > 0")
-    if demos and cfg.algo == "sac":
-        from raps.scripted import solutions
+    if not isinstance(lr, (int, float)) or not 0.0 < lr < float("inf"):
+        raise ValueError(f"sac.bc_learning_rate must be a positive number, got {lr!r}")
+    if not sac.demos:
+        if sac.bc_steps or noise:
+            raise ValueError("sac.bc_steps and sac.demo_start_noise act on demonstrations: set sac.demos > 0")
+        return
+    if cfg.algo != "sac":
+        raise ValueError(f"sac.demos is a SAC option; algo={cfg.algo!r} does not use demonstrations")
+    if cfg.control != "primitives":
+        raise ValueError(
+            "sac.demos needs control='primitives' (the scripted solutions are primitive actions)"
+        )
+    if cfg.obs != "state":
+        raise ValueError("sac.demos supports obs='state' only (pixel demonstrations are not implemented)")
+    from raps.scripted import solutions
 
-        if cfg.control != "primitives":
-            raise ValueError(
-                "sac.demos needs control='primitives' (the scripted solutions are primitive actions)"
-            )
-        if cfg.task not in solutions():
-            raise ValueError(
-                f"sac.demos: no scripted solution for {cfg.task!r}; scripted tasks: {sorted(solutions())}"
-            )
+    scripted = sorted(t for t in solutions() if t in tasks)
+    if cfg.task not in scripted:
+        raise ValueError(f"sac.demos: no scripted solution for {cfg.task!r}; scripted tasks: {scripted}")
 
 
 @dataclass(frozen=True)

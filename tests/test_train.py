@@ -225,10 +225,14 @@ def test_behaviour_cloning_reproduces_the_scripted_solution(tmp_path, capsys):
     assert main(["eval", "--run", str(run), "--episodes", "1"]) == 0
     out = json.loads((run / f"eval_{TASK}.json").read_text())
     assert out["success"] == 1.0
-    # The cloned policy calls the script's primitives (drawer-close: move, move, push... as scripted).
-    from raps.scripted.metaworld import SOLUTIONS
+    # The cloned policy calls the script's primitives in the script's order.
+    import raps
+    from raps.scripted.metaworld import run_solution
 
-    assert SOLUTIONS[TASK] is not None and sum(out["usage"].values()) == 5
+    _, used, names = run_solution(raps.make(TASK, obs="state", seed=0), TASK)
+    assert json.loads((run / "demos.json").read_text())["env_steps"] == used
+    for name in set(names):
+        assert out["usage"].get(name, 0) >= names.count(name)
 
 
 def test_demonstrations_from_offset_starts(tmp_path):
@@ -241,6 +245,7 @@ def test_demonstrations_from_offset_starts(tmp_path):
     with open(run / "checkpoints" / "step_5" / "replay_buffer.pkl", "rb") as f:
         buffer = pickle.load(f)
     # Each demonstration starts from its own hand position (the first observation's first 3 entries).
+    assert json.loads((run / "demos.json").read_text())["env_steps"] == 9  # 3 primitives each
     starts = buffer.observations[[0, 3, 6], 0, :3]
     assert len({tuple(np.round(s, 4)) for s in starts}) == 3
     with pytest.raises(ValueError, match="demo_start_noise must be between 0 and 0.5"):
@@ -251,5 +256,12 @@ def test_bc_steps_need_demonstrations(tmp_path):
     import dataclasses
 
     base = tiny(tmp_path / "b", "sac", "primitives")
-    with pytest.raises(ValueError, match="needs sac.demos"):
-        train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, bc_steps=10)))
+    for change in ({"bc_steps": 10}, {"demo_start_noise": 0.1}):
+        with pytest.raises(ValueError, match="act on demonstrations: set sac.demos > 0"):
+            train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, **change)))
+    with pytest.raises(ValueError, match="bc_learning_rate must be a positive number"):
+        train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, demos=1, bc_learning_rate=0.0)))
+    with pytest.raises(ValueError, match="is a SAC option"):
+        train(dataclasses.replace(base, algo="ppo", sac=dataclasses.replace(base.sac, demos=1)))
+    with pytest.raises(ValueError, match="obs='state' only"):
+        train(dataclasses.replace(base, obs="pixels", sac=dataclasses.replace(base.sac, demos=1)))
