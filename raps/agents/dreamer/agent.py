@@ -55,8 +55,10 @@ class DreamerConfig:
     """None: H + 1 (whole primitive episodes), 50 over raw actions."""
     prefill: int = 2500
     """Random-action environment steps before training."""
-    train_every: int = 5
-    """Environment steps between training phases."""
+    train_every: int | None = None
+    """Environment steps between training phases. None: 1 over primitives (one update per primitive:
+    with DreamerV2's 5, a 28-minute state run and a 118-minute pixel run on drawer-close did not learn;
+    with 1 both did, in 11 and 29 minutes on 2 CPU cores, docs/benchmarks.md), 5 over raw actions."""
     train_steps: int = 1
     """Gradient updates per training phase."""
     explore_p_random: float = 0.3

@@ -172,7 +172,8 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
             window.append((st["return"], st["success"]))
         n = step - prev_step
         if step >= dcfg.prefill:
-            for _ in range((step // dcfg.train_every - prev_step // dcfg.train_every) * dcfg.train_steps):
+            every = dcfg.train_every or (1 if agent.hybrid else 5)
+            for _ in range((step // every - prev_step // every) * dcfg.train_steps):
                 last_train = agent.train_step(_to_torch(replay.sample(batch, length), derived.device))
         if bar is not None:
             bar.update(n)
