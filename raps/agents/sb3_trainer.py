@@ -320,7 +320,8 @@ def clone_behaviour(model, obs: np.ndarray, actions: np.ndarray, steps: int, lr:
     """Fit SAC's actor to the successful demonstrations: squared error of its deterministic action
     (tanh of the Gaussian's mean; full batch, its own Adam, so SAC's optimizer state starts fresh). A
     likelihood loss spends itself shrinking the std of the dimensions that never vary and underfits the
-    primitive choice. Returns the mean squared error before and after."""
+    primitive choice. Returns the error (summed over action dimensions, averaged over samples) before
+    and after."""
     from stable_baselines3.common.utils import obs_as_tensor
 
     actor = model.actor
