@@ -27,6 +27,7 @@ CONTROLS = ("primitives", "raw", "joint_velocity")
 #: Controls that only some suites offer, and which ones (for the error message).
 SUITE_CONTROLS = {"joint_velocity": "kitchen"}
 OBS_MODES = ("pixels", "state", "both")
+REWARDS = ("sparse", "dense")
 
 
 class RapsEnv(gym.Env):
@@ -40,6 +41,7 @@ class RapsEnv(gym.Env):
         *,
         control: str = "primitives",
         obs: str = "pixels",
+        reward: str = "sparse",
         image_size: int = 64,
         horizon: int | None = None,
         primitive_set: list[str] | None = None,
@@ -58,6 +60,12 @@ class RapsEnv(gym.Env):
             raise ValueError(f"control={control!r} {why}; this task offers {list(task.controls)}")
         _check_choice("obs", obs, OBS_MODES)
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        _check_choice("reward", reward, REWARDS)
+        if reward not in task.rewards:
+            raise ValueError(
+                f"reward={reward!r} is not offered by this task (it has no shaped reward); it offers "
+                f"{list(task.rewards)}"
+            )
         for label, value in (
             ("image_size", image_size),
             ("success_check_every", success_check_every),
@@ -73,6 +81,8 @@ class RapsEnv(gym.Env):
         self.task = task
         self.arm = task.arm
         self.control, self.obs_mode, self.image_size = control, obs, int(image_size)
+        self.reward_mode = reward
+        task.use_reward(reward)
         self.stop_tolerance, self.terminate_on_success = stop_tolerance, terminate_on_success
         self.success_check_every, self.record_every = int(success_check_every), int(record_every)
         self.render_mode, self.render_size = render_mode, int(render_size)
@@ -223,6 +233,8 @@ class RapsEnv(gym.Env):
             info["completed_tasks"] = sorted(self._completed)
             success = len(self._completed) == len(subtasks)
             info["success"] = success
+        elif self.reward_mode == "dense":
+            reward = float(self.task.shaped_reward())
         else:
             reward = 1.0 if success else 0.0
         terminated = bool(success and self.terminate_on_success)

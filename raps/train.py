@@ -45,6 +45,8 @@ class TrainConfig:
     control: Literal["primitives", "raw", "joint_velocity"] = "primitives"
     """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only)."""
     obs: Literal["pixels", "state"] = "state"
+    reward: Literal["sparse", "dense"] = "sparse"
+    """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite)."""
     total_steps: int = 20_000
     """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
     seed: int = 0
@@ -104,12 +106,23 @@ def validate(cfg: TrainConfig) -> None:
     tasks = raps.list_tasks()
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
+    _validate_reward(cfg)
     _validate_demos(cfg, tasks)
     if cfg.device == "cuda":
         import torch
 
         if not torch.cuda.is_available():
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
+
+
+def _validate_reward(cfg: TrainConfig) -> None:
+    from raps.suites import task_rewards
+
+    if cfg.reward not in ("sparse", "dense"):
+        raise ValueError(f"reward={cfg.reward!r} is not allowed; choose 'sparse' or 'dense'")
+    offered = task_rewards(cfg.task)
+    if cfg.reward not in offered:
+        raise ValueError(f"reward={cfg.reward!r}: {cfg.task} has no shaped reward; it offers {list(offered)}")
 
 
 def _validate_demos(cfg: TrainConfig, tasks: list[str]) -> None:
@@ -186,6 +199,7 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
         cfg.task,
         control=cfg.control,
         obs=cfg.obs,
+        reward=cfg.reward,
         image_size=derived.image_size,
         horizon=cfg.horizon,
         seed=seed,

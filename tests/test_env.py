@@ -192,3 +192,35 @@ def test_geometry_detail_simplifies_a_render_copy_only():
     assert np.all(np.abs(radius - 0.2) < 0.01)  # merged vertices stay near the surface
     a, b = coarse.render(data).astype(float), full.render(data).astype(float)
     assert b.std() > 10 and np.abs(a - b).mean() < 3.0
+
+
+def test_dense_reward_is_metaworlds_shaped_reward():
+    from raps.scripted import solutions
+
+    rewards, sparse = [], []
+    for mode, out in (("dense", rewards), ("sparse", sparse)):
+        env = raps.make("metaworld-sweep-into", obs="state", reward=mode, seed=1)
+        for action in solutions()["metaworld-sweep-into"](env.unwrapped):
+            _, reward, _, _, info = env.step(action)
+            out.append((reward, info["success"]))
+    # Same actions, same states: only the reward differs. Meta-World pays 10 on success, less before.
+    assert [s for _, s in rewards] == [s for _, s in sparse] == [False, True, True]
+    assert 0.0 < rewards[0][0] < 10.0 and rewards[1][0] == rewards[2][0] == 10.0
+    assert [r for r, _ in sparse] == [0.0, 1.0, 1.0]
+
+    # Raw control: the reward Meta-World's own step returns, state by state.
+    env = raps.make("metaworld-sweep-into", control="raw", obs="state", reward="dense", seed=1)
+    mw = env.unwrapped.task.env
+    for _ in range(3):
+        action = env.action_space.sample()
+        _, reward, _, _, _ = env.step(action)
+        obs = mw._get_obs()  # the state `step` ended in (its previous-frame half is not read here)
+        assert reward == pytest.approx(mw.evaluate_state(obs, action)[0], rel=1e-6)
+
+
+def test_reward_option_errors():
+    with pytest.raises(ValueError, match="reward='shaped' is not allowed.*sparse.*dense"):
+        raps.make(TASK, obs="state", reward="shaped")
+    pytest.importorskip("gymnasium_robotics")
+    with pytest.raises(ValueError, match="reward='dense' is not offered.*'sparse'"):
+        raps.make("kitchen-microwave", obs="state", reward="dense")

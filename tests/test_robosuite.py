@@ -229,3 +229,21 @@ def test_train_on_one_arm_eval_on_another(tmp_path):
     stats = json.loads((run / "eval_robosuite-door_UR5e.json").read_text())
     assert stats["robot"] == "UR5e" and 0.0 <= stats["success"] <= 1.0
     assert json.loads((run / "config.json").read_text())["config"]["robot"] == "XArm7"
+
+
+@pytest.mark.parametrize("task", ["robosuite-lift", "robosuite-door"])
+def test_dense_reward_is_robosuites_shaped_reward(task):
+    """reward="dense": robosuite's `reward_shaping=True` reward, 1.0 on success, between 0 and 1 before."""
+    from raps.scripted import solutions
+
+    env = raps.make(task, obs="state", robot="Panda", reward="dense", seed=0)
+    steps = []
+    for action in solutions()[task](env.unwrapped):
+        _, reward, _, _, info = env.step(action)
+        steps.append((reward, info["success"]))
+    assert steps[-1] == (1.0, True)
+    before = [r for r, s in steps if not s]
+    assert before and all(0.0 < r < 1.0 for r in before) and len(set(before)) > 1
+    sparse = raps.make(task, obs="state", robot="Panda", seed=0)
+    _, reward, _, _, _ = sparse.step(sparse.action_space.sample())
+    assert reward == 0.0

@@ -265,3 +265,20 @@ def test_bc_steps_need_demonstrations(tmp_path):
         train(dataclasses.replace(base, algo="ppo", sac=dataclasses.replace(base.sac, demos=1)))
     with pytest.raises(ValueError, match="obs='state' only"):
         train(dataclasses.replace(base, obs="pixels", sac=dataclasses.replace(base.sac, demos=1)))
+
+
+def test_dense_reward_trains_and_is_recorded(tmp_path):
+    run = train(tiny(tmp_path / "run", "sac", "primitives", total=20, reward="dense"))
+    assert json.loads((run / "config.json").read_text())["config"]["reward"] == "dense"
+    returns = [float(r["train_return"]) for r in rows(run) if r["train_return"]]
+    # Meta-World's shaped reward: fractional returns, unlike the sparse reward's whole numbers.
+    assert returns and all(0.0 < r < 50.0 and r != round(r) for r in returns)
+
+
+def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
+    pytest.importorskip("gymnasium_robotics")
+    run = tmp_path / "run"
+    argv = ["train", "--task", "kitchen-microwave", "--reward", "dense", "--run-dir", str(run)]
+    assert main(argv) == 2
+    assert "kitchen-microwave has no shaped reward; it offers ['sparse']" in capsys.readouterr().err
+    assert not run.exists()

@@ -63,6 +63,12 @@ def split_task_id(task_id: str) -> tuple[str, str]:
     return prefix, name
 
 
+def task_rewards(task_id: str) -> tuple[str, ...]:
+    """Reward modes a task offers (its suite's `Task.rewards`), without building it."""
+    prefix, _ = split_task_id(task_id)
+    return getattr(SUITES[prefix].load(), SUITES[prefix].task_class).rewards
+
+
 def make_task(task_id: str, seed: int = 0, **task_kwargs) -> Task:
     prefix, name = split_task_id(task_id)
     module = SUITES[prefix].load()
@@ -73,4 +79,13 @@ def make_task(task_id: str, seed: int = 0, **task_kwargs) -> Task:
     return factory(name, seed=seed, **task_kwargs)
 
 
-__all__ = ["SUITES", "SuiteDefaults", "Task", "available_suites", "make_task", "split_task_id", "suite_tasks"]
+__all__ = [
+    "SUITES",
+    "SuiteDefaults",
+    "Task",
+    "available_suites",
+    "make_task",
+    "split_task_id",
+    "suite_tasks",
+    "task_rewards",
+]

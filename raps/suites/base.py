@@ -84,6 +84,8 @@ class Task:
     subtasks: tuple[str, ...] = ()
     #: Simulator steps one native (raw) action runs (its frame skip).
     raw_low_level_steps: int = 1
+    #: Reward modes: "sparse" (success) everywhere, "dense" where the suite ships a shaped reward.
+    rewards: tuple[str, ...] = ("sparse",)
 
     def seed(self, seed: int) -> None:
         """Re-seed the task's own generator (suites with randomized initial states); called by
@@ -103,6 +105,14 @@ class Task:
 
     def success(self) -> bool:
         """Task success in the current simulator state (called at the probe interval)."""
+        raise NotImplementedError
+
+    def use_reward(self, reward: str) -> None:
+        """Called once by `RapsEnv`, before the first reset, with its reward mode (one of `rewards`)."""
+
+    def shaped_reward(self) -> float:
+        """The suite's own shaped reward for the current state (reward="dense"; called once per step,
+        after it)."""
         raise NotImplementedError
 
     def completed(self) -> frozenset[str]:

@@ -75,6 +75,7 @@ def sawyer_arm_config(env) -> MocapArmConfig:
 
 class MetaworldTask(Task):
     defaults = DEFAULTS
+    rewards = ("sparse", "dense")
 
     def __init__(self, name: str, seed: int = 0):
         classes = _env_classes()
@@ -91,12 +92,14 @@ class MetaworldTask(Task):
         self.raw_low_level_steps = int(self.env.frame_skip)
         self._state: np.ndarray | None = None
         self._probe_action = np.zeros(4)
+        self._step_reward: float | None = None  # Meta-World's own reward of the last raw step
 
     def reset(self) -> None:
         # Meta-World's reset leaves solver warm-starts, mocap pose and actuator state from the previous
         # episode in MjData; clearing it first makes every reset of a task bit-identical.
         mujoco.mj_resetData(self.model, self.data)
         obs, _ = self.env.reset()
+        self._step_reward = None
         self.env.max_path_length = 10**9  # the episode length is ours (RapsEnv), not Meta-World's
         self._state = obs.astype(np.float32)
         self.arm.reset()
@@ -117,18 +120,30 @@ class MetaworldTask(Task):
         state, self._state = self._state, None
         return state
 
-    def success(self) -> bool:
+    def _evaluate(self) -> tuple[float, dict]:
         # `_get_obs` advances Meta-World's one-frame stack; a probe must not, so the stack is restored.
         prev = self.env._prev_obs
         obs = self.env._get_obs()
         self.env._prev_obs = prev
         self._probe_action[3] = self.arm.gripper_cmd
-        _, info = self.env.evaluate_state(obs, self._probe_action)
-        return bool(info["success"])
+        reward, info = self.env.evaluate_state(obs, self._probe_action)
+        return float(reward), info
+
+    def success(self) -> bool:
+        return bool(self._evaluate()[1]["success"])
+
+    def shaped_reward(self) -> float:
+        """Meta-World's shaped reward (0..10): after a raw step the one its `step` returned, after a
+        primitive the one of the state the primitive ended in."""
+        if self._step_reward is not None:
+            reward, self._step_reward = self._step_reward, None
+            return reward
+        return self._evaluate()[0]
 
     def raw_step(self, action: np.ndarray) -> bool:
-        obs, _, _, _, info = self.env.step(action)
+        obs, reward, _, _, info = self.env.step(action)
         self._state = np.asarray(obs, dtype=np.float32)
+        self._step_reward = float(reward)
         return bool(info["success"])
 
     # Privileged state for scripted solutions and tests (not part of the observation contract).

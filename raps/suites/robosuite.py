@@ -186,6 +186,8 @@ class RobosuiteTask(Task):
     """One robosuite task on one robot. Success is robosuite's own `_check_success` (Lift: cube more
     than 4 cm above the table; Door: hinge opened more than 0.3 rad)."""
 
+    rewards = ("sparse", "dense")
+
     def __init__(self, name: str, seed: int = 0, robot: str = "Panda"):
         if name not in TASKS:
             raise ValueError(f"unknown robosuite task {name!r}; known: {task_names()}")
@@ -231,6 +233,14 @@ class RobosuiteTask(Task):
 
     def success(self) -> bool:
         return bool(self.env._check_success())
+
+    def use_reward(self, reward: str) -> None:
+        # robosuite's own switch between its sparse and staged (shaped) reward; read by `env.reward`.
+        self.env.reward_shaping = reward == "dense"
+
+    def shaped_reward(self) -> float:
+        """robosuite's shaped reward with `reward_shaping=True` (0..1; 1 on success)."""
+        return float(self.env.reward(None))
 
     def raw_step(self, action: np.ndarray) -> bool:
         """One OSC iteration: (dx, dy, dz) in [-1, 1] of the task's largest delta, gripper in [-1, 1].
