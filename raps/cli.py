@@ -68,8 +68,14 @@ def _bench(args) -> int:
         elif name == "learning":
             from raps.bench import learning
 
-            tasks = (args.task,) if args.task else ("metaworld-drawer-close", "metaworld-sweep-into")
-            learning.run(tasks=tasks, seeds=tuple(range(args.seeds or 3)), minutes=args.minutes)
+            tasks = (
+                tuple(args.task.split(","))
+                if args.task
+                else ("metaworld-drawer-close", "metaworld-sweep-into")
+            )
+            learning.run(
+                tasks=tasks, seeds=tuple(range(args.seeds or 3)), minutes=args.minutes, reward=args.reward
+            )
     return 0
 
 
@@ -154,6 +160,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="dreamer-throughput: also time the code before the decoder speed-up, side by side",
     )
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
+    bench.add_argument(
+        "--reward",
+        default="sparse",
+        choices=["sparse", "dense"],
+        help="learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped reward)",
+    )
     bench.add_argument(
         "--seeds",
         type=_positive,

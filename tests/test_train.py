@@ -282,3 +282,18 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
     assert main(argv) == 2
     assert "kitchen-microwave has no shaped reward; it offers ['sparse']" in capsys.readouterr().err
     assert not run.exists()
+
+
+def test_learning_benchmark_runs_both_controls_with_the_reward_asked_for(tmp_path, monkeypatch):
+    from raps.bench import learning
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("RAPS_BENCH_FILE", str(tmp_path / "bench.md"))
+    summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=tmp_path / "out", reward="dense")
+    assert set(summary) == {(TASK, "primitives", 0), (TASK, "raw", 0)}
+    for control in ("primitives", "raw"):
+        saved = json.loads((tmp_path / "out" / f"{TASK}-dense-{control}-s0" / "config.json").read_text())
+        assert saved["config"]["reward"] == "dense" and saved["config"]["control"] == control
+    report = (tmp_path / "bench.md").read_text()
+    assert "raps bench learning --minutes 0.02 --reward dense" in report
+    assert (tmp_path / "docs" / "plots" / f"learning_{TASK}_dense.png").exists()

@@ -13,7 +13,7 @@ from raps.analysis.plots import load_metrics, plot_runs
 from raps.bench.common import append_report
 
 
-def _command(task: str, control: str, seed: int, minutes: float, run: Path) -> list[str]:
+def _command(task: str, control: str, seed: int, minutes: float, run: Path, reward: str) -> list[str]:
     return [
         sys.executable,
         "-m",
@@ -27,6 +27,8 @@ def _command(task: str, control: str, seed: int, minutes: float, run: Path) -> l
         control,
         "--obs",
         "state",
+        "--reward",
+        reward,
         "--seed",
         str(seed),
         "--total-steps",
@@ -56,6 +58,7 @@ def run(
     out: Path = Path("bench_out/learning"),
     parallel: int = 2,
     write: bool = True,
+    reward: str = "sparse",
 ) -> dict:
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -63,13 +66,14 @@ def run(
     for i in range(0, len(jobs), parallel):
         procs = []
         for task, control, seed in jobs[i : i + parallel]:
-            path = out / f"{task}-{control}-s{seed}"
+            name = f"{task}-{reward}-{control}-s{seed}" if reward != "sparse" else f"{task}-{control}-s{seed}"
+            path = out / name
             runs[(task, control, seed)] = path
             path.parent.mkdir(parents=True, exist_ok=True)
-            log = open(out / f"{task}-{control}-s{seed}.log", "w")
+            log = open(out / f"{name}.log", "w")
             procs.append(
                 subprocess.Popen(
-                    _command(task, control, seed, minutes, path),
+                    _command(task, control, seed, minutes, path, reward),
                     env=env,
                     stdout=log,
                     stderr=subprocess.STDOUT,
@@ -92,17 +96,19 @@ def run(
             f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
             f"{'-' if hit is None else f'{hit:.1f}'} |"
         )
+    tag = "" if reward == "sparse" else f"_{reward}"
     for task in tasks:
         png = plot_runs(
             [runs[(task, c, s)] for c in ("primitives", "raw") for s in seeds],
-            Path("docs/plots") / f"learning_{task}.png",
-            title=f"SAC from state, {task}: primitives vs raw, {minutes:g} min per run",
+            Path("docs/plots") / f"learning_{task}{tag}.png",
+            title=f"SAC from state, {task}, {reward} reward: primitives vs raw, {minutes:g} min per run",
         )
         lines.append(f"\n![{task}](plots/{png.name})")
     if write:
+        flags = "" if reward == "sparse" else f" --reward {reward}"
         append_report(
-            f"Learning: SAC primitives vs raw from state ({minutes:g} min per run, 2-core CPU)",
-            f"raps bench learning --minutes {minutes:g}",
+            f"Learning: SAC primitives vs raw from state, {reward} reward ({minutes:g} min per run)",
+            f"raps bench learning --minutes {minutes:g}{flags}",
             lines,
         )
     return summary
