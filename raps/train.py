@@ -107,6 +107,7 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     _validate_reward(cfg)
+    _validate_exploration(cfg)
     _validate_demos(cfg, tasks)
     if cfg.device == "cuda":
         import torch
@@ -123,6 +124,17 @@ def _validate_reward(cfg: TrainConfig) -> None:
     offered = task_rewards(cfg.task)
     if cfg.reward not in offered:
         raise ValueError(f"reward={cfg.reward!r}: {cfg.task} has no shaped reward; it offers {list(offered)}")
+
+
+def _validate_exploration(cfg: TrainConfig) -> None:
+    explore = cfg.sac.primitive_explore
+    if not isinstance(explore, (int, float)) or not 0.0 <= explore <= 1.0:
+        raise ValueError(f"sac.primitive_explore must be a probability between 0 and 1, got {explore!r}")
+    if explore and (cfg.algo != "sac" or cfg.control != "primitives"):
+        raise ValueError(
+            f"sac.primitive_explore applies to SAC over primitives, not algo={cfg.algo!r} "
+            f"control={cfg.control!r}"
+        )
 
 
 def _validate_demos(cfg: TrainConfig, tasks: list[str]) -> None:

@@ -297,3 +297,73 @@ def test_learning_benchmark_runs_both_controls_with_the_reward_asked_for(tmp_pat
     report = (tmp_path / "bench.md").read_text()
     assert "raps bench learning --minutes 0.02 --reward dense" in report
     assert (tmp_path / "docs" / "plots" / f"learning_{TASK}_dense.png").exists()
+
+
+def test_primitive_exploration_replaces_the_primitive_choice(tmp_path):
+    """With probability p a step's primitive scores are fresh uniform draws from the action space's
+    (seeded, checkpointed) generator; the replay buffer gets the action that ran."""
+    import raps
+    from raps.agents.sb3 import SACConfig, make_sac
+
+    env = raps.make(TASK, obs="state", seed=0)
+    k = len(env.unwrapped.primitives)
+    model = make_sac(SACConfig(learning_starts=0, net_arch=(16,)), env, "state", 0.8, 0, "cpu")
+    model._last_obs = model.env.reset()
+    model.n_primitives = k
+    for p, replaced in ((1.0, True), (0.0, False)):
+        model.primitive_explore = p
+        model.set_random_seed(0)  # the same policy sample for both settings (torch and action space)
+        rng_before = model.action_space.np_random.bit_generator.state
+        action, buffer_action = model._sample_action(learning_starts=0)
+        np.testing.assert_allclose(action, buffer_action, atol=1e-6)  # the Box is [-1, 1]: no rescaling
+        replay = np.random.Generator(np.random.PCG64())
+        replay.bit_generator.state = rng_before
+        if replaced:
+            assert replay.random() < p
+            np.testing.assert_allclose(buffer_action[0, :k], replay.uniform(-1.0, 1.0, k), atol=1e-6)
+            first = buffer_action[0, k:]
+        else:
+            np.testing.assert_array_equal(buffer_action[0, k:], first)  # the arguments are the policy's
+            assert model.action_space.np_random.bit_generator.state == rng_before  # no draw at p = 0
+    # Before the warm-up ends the action is SB3's own uniform random one, and nothing else is drawn.
+    import copy
+
+    model.primitive_explore = 1.0
+    model.num_timesteps = 0
+    space = copy.deepcopy(model.action_space)
+    _, buffer_action = model._sample_action(learning_starts=10)
+    np.testing.assert_allclose(buffer_action[0], space.sample(), atol=1e-6)
+    assert model.action_space.np_random.bit_generator.state == space.np_random.bit_generator.state
+
+
+def test_resume_equals_uninterrupted_with_primitive_exploration(tmp_path):
+    import dataclasses
+
+    def cfg(path, total, **kw):
+        base = tiny(path, "sac", "primitives", total=total, **kw)
+        return dataclasses.replace(base, sac=dataclasses.replace(base.sac, primitive_explore=0.5))
+
+    full = train(cfg(tmp_path / "full", 80))
+    train(cfg(tmp_path / "part", 40))
+    part = train(cfg(tmp_path / "part", 80, resume=True))
+    keep = ("env_steps", "updates", "train_return", "eval_return")
+    assert [[r[c] for c in keep] for r in rows(full)] == [[r[c] for c in keep] for r in rows(part)]
+    usage = [c for c in rows(full)[0] if c.startswith("usage_")]
+    assert [[r[c] for c in usage] for r in rows(full)] == [[r[c] for c in usage] for r in rows(part)]
+
+
+@pytest.mark.parametrize(
+    "explore,algo,control,match",
+    [
+        (1.5, "sac", "primitives", "probability between 0 and 1"),
+        (0.3, "sac", "raw", "SAC over primitives"),
+        (0.3, "ppo", "primitives", "SAC over primitives"),
+    ],
+)
+def test_bad_primitive_exploration(tmp_path, explore, algo, control, match):
+    import dataclasses
+
+    base = tiny(tmp_path / "d", algo, control)
+    with pytest.raises(ValueError, match=match):
+        train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, primitive_explore=explore)))
+    assert not (tmp_path / "d").exists()

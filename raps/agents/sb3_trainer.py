@@ -217,9 +217,11 @@ def _build(cfg: TrainConfig, derived: Derived, venv):
 
 
 def algo_class(algo: str):
-    from stable_baselines3 import PPO, SAC
+    from stable_baselines3 import PPO
 
-    return {"sac": SAC, "ppo": PPO}[algo]
+    from raps.agents.sb3 import primitive_sac_class
+
+    return {"sac": primitive_sac_class(), "ppo": PPO}[algo]
 
 
 def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
@@ -244,6 +246,10 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
             print(f"no complete checkpoint in {run}: starting from scratch")
         model = _build(cfg, derived, venv)
         metrics.start(keep_rows_upto=None)
+    if cfg.algo == "sac":
+        # Set from the config on every start (also on resume: SB3 does not save class attributes).
+        model.primitive_explore = cfg.sac.primitive_explore
+        model.n_primitives = len(_base_env(venv).primitives)
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
     if cfg.algo == "sac" and cfg.sac.demos and ckpt is None:
