@@ -331,8 +331,10 @@ def latest_checkpoint(run: Path) -> Path | None:
     return complete[-1] if complete else None
 
 
-def train(cfg: TrainConfig) -> Path:
-    """Run (or resume) training; returns the run directory."""
+def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
+    """Run (or resume) training; returns the run directory. On resume the saved run's step target
+    grows to `cfg.total_steps` if that is larger; `keep_total_steps` keeps the saved target (the CLI sets
+    it when `--total-steps` was not given)."""
     validate(cfg)
     if cfg.resume:
         run = prepare_run_dir(cfg)
@@ -345,7 +347,9 @@ def train(cfg: TrainConfig) -> Path:
         cfg = dataclasses.replace(
             resumed,
             resume=True,
-            total_steps=max(cfg.total_steps, resumed.total_steps),
+            total_steps=resumed.total_steps
+            if keep_total_steps
+            else max(cfg.total_steps, resumed.total_steps),
             max_minutes=minutes,
             progress=cfg.progress,
             run_dir=run,

@@ -213,6 +213,14 @@ def test_resume_can_extend_the_time_budget(tmp_path):
     assert json.loads((run / "config.json").read_text())["config"]["max_minutes"] == 10.0
 
 
+def test_cli_resume_without_total_steps_keeps_the_saved_target(tmp_path):
+    run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
+    assert int(rows(run)[-1]["env_steps"]) < 40
+    assert main(["train", "--run-dir", str(run), "--resume", "--max-minutes", "10", "--no-progress"]) == 0
+    assert int(rows(run)[-1]["env_steps"]) == 40  # not the CLI's default 20,000
+    assert json.loads((run / "config.json").read_text())["config"]["total_steps"] == 40
+
+
 def test_behaviour_cloning_reproduces_the_scripted_solution(tmp_path, capsys):
     import dataclasses
 
