@@ -52,3 +52,21 @@ def test_unknown_suite_is_an_error(capsys):
 def test_plot_rejects_missing_run(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "none")]) == 2
     assert "no metrics.csv" in capsys.readouterr().err
+
+
+def test_plot_labels_name_non_paper_settings(tmp_path):
+    import json
+
+    from raps.analysis.plots import run_label
+
+    def run(name, **config):
+        path = tmp_path / name
+        path.mkdir()
+        base = {"algo": "sac", "control": "primitives", "seed": 2, "reward": "sparse", "sac": {}}
+        (path / "config.json").write_text(json.dumps({"config": {**base, **config}}))
+        return path
+
+    assert run_label(run("a")) == "sac primitives s2"
+    dense = run("b", reward="dense", sac={"primitive_explore": 0.3})
+    assert run_label(dense) == "sac primitives s2 dense explore 0.3"
+    assert run_label(tmp_path / "missing") == "missing"

@@ -24,7 +24,13 @@ def load_metrics(run: Path) -> list[dict]:
 def run_label(run: Path) -> str:
     try:
         c = json.loads((Path(run) / "config.json").read_text())["config"]
-        return f"{c['algo']} {c['control']} s{c['seed']}"
+        label = f"{c['algo']} {c['control']} s{c['seed']}"
+        # Settings that differ from the paper's are named, so that compared runs stay apart.
+        if c.get("reward", "sparse") != "sparse":
+            label += f" {c['reward']}"
+        if c.get("sac", {}).get("primitive_explore") and c["algo"] == "sac":
+            label += f" explore {c['sac']['primitive_explore']:g}"
+        return label
     except (OSError, KeyError, ValueError):
         return Path(run).name
 
