@@ -86,7 +86,7 @@ def _train(argv: list[str]) -> int:
 
     cfg = tyro.cli(TrainConfig, args=argv, prog="raps train")
     # A resume without --total-steps continues to the saved run's target, not to the CLI default.
-    steps_given = any(a == "--total-steps" or a.startswith("--total-steps=") for a in argv)
+    steps_given = any(a.split("=")[0].replace("_", "-") == "--total-steps" for a in argv)
     train(cfg, keep_total_steps=cfg.resume and not steps_given)
     return 0
 

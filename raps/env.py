@@ -235,6 +235,8 @@ class RapsEnv(gym.Env):
             info["success"] = success
         elif self.reward_mode == "dense":
             reward = float(self.task.shaped_reward())
+            if not np.isfinite(reward):  # a diverged simulation (truncated below): nothing to learn from
+                reward = 0.0
         else:
             reward = 1.0 if success else 0.0
         terminated = bool(success and self.terminate_on_success)

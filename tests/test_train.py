@@ -216,7 +216,7 @@ def test_resume_can_extend_the_time_budget(tmp_path):
 def test_cli_resume_without_total_steps_keeps_the_saved_target(tmp_path):
     run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
     assert int(rows(run)[-1]["env_steps"]) < 40
-    assert main(["train", "--run-dir", str(run), "--resume", "--max-minutes", "10", "--no-progress"]) == 0
+    assert main(["train", "--run-dir", str(run), "--resume", "--max-minutes", "0.5", "--no-progress"]) == 0
     assert int(rows(run)[-1]["env_steps"]) == 40  # not the CLI's default 20,000
     assert json.loads((run / "config.json").read_text())["config"]["total_steps"] == 40
 
@@ -292,6 +292,23 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
     assert not run.exists()
 
 
+@pytest.mark.parametrize(
+    "tasks,reward,match",
+    [
+        (("metaworld-nope",), "sparse", "unknown task"),
+        ((TASK, "kitchen-microwave"), "dense", "no shaped reward"),
+    ],
+)
+def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, match):
+    from raps.bench import learning
+
+    if "kitchen-microwave" in tasks:
+        pytest.importorskip("gymnasium_robotics")
+    with pytest.raises(ValueError, match=match):
+        learning.run(tasks=tasks, seeds=(0,), minutes=0.02, out=tmp_path / "out", reward=reward)
+    assert not (tmp_path / "out").exists()
+
+
 def test_learning_benchmark_runs_both_controls_with_the_reward_asked_for(tmp_path, monkeypatch):
     from raps.bench import learning
 
@@ -358,6 +375,9 @@ def test_resume_equals_uninterrupted_with_primitive_exploration(tmp_path):
     assert [[r[c] for c in keep] for r in rows(full)] == [[r[c] for c in keep] for r in rows(part)]
     usage = [c for c in rows(full)[0] if c.startswith("usage_")]
     assert [[r[c] for c in usage] for r in rows(full)] == [[r[c] for c in usage] for r in rows(part)]
+    # The trainer turns exploration on: the same run without it chooses other primitives.
+    plain = train(tiny(tmp_path / "plain", "sac", "primitives", total=80))
+    assert [[r[c] for c in usage] for r in rows(plain)] != [[r[c] for c in usage] for r in rows(full)]
 
 
 @pytest.mark.parametrize(

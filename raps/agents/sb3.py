@@ -11,10 +11,10 @@ temperature, so alpha learns at 2e-4 instead of the paper's 1e-4.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
 import gymnasium as gym
 import torch
+from stable_baselines3 import SAC
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
@@ -103,34 +103,33 @@ def policy_kwargs(obs: str, net_arch: tuple[int, ...], shared_encoder: bool) -> 
     return kwargs
 
 
-@cache
-def primitive_sac_class():
+class PrimitiveSAC(SAC):
     """SB3's SAC plus primitive exploration (`SACConfig.primitive_explore`); with it at 0, SAC itself."""
-    from stable_baselines3 import SAC
 
-    class PrimitiveSAC(SAC):
-        primitive_explore: float = 0.0
-        #: Leading action entries that score the primitives (0: raw actions, no primitive exploration).
-        n_primitives: int = 0
+    primitive_explore: float = 0.0
+    #: Leading action entries that score the primitives (0: raw actions, no primitive exploration).
+    n_primitives: int = 0
 
-        def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
-            action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-            if self.primitive_explore > 0 and self.n_primitives and self.num_timesteps >= learning_starts:
-                # The action space's generator: seeded by SB3 and saved in every checkpoint (exact resume).
-                rng = self.action_space.np_random
-                for i in range(n_envs):
-                    if rng.random() < self.primitive_explore:
-                        # Fresh uniform scores: their argmax is a uniformly random primitive. The buffer
-                        # stores the action that ran, so SAC's off-policy update stays correct.
-                        buffer_action[i, : self.n_primitives] = rng.uniform(-1.0, 1.0, self.n_primitives)
-                action = self.policy.unscale_action(buffer_action)
-            return action, buffer_action
+    def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+        if self.primitive_explore > 0 and self.n_primitives and self.num_timesteps >= learning_starts:
+            # The action space's generator: seeded by SB3 and saved in every checkpoint (exact resume).
+            rng = self.action_space.np_random
+            for i in range(n_envs):
+                if rng.random() < self.primitive_explore:
+                    # Fresh uniform scores: their argmax is a uniformly random primitive. The buffer
+                    # stores the action that ran, so SAC's off-policy update stays correct.
+                    buffer_action[i, : self.n_primitives] = rng.uniform(-1.0, 1.0, self.n_primitives)
+            action = self.policy.unscale_action(buffer_action)
+        return action, buffer_action
 
+
+def primitive_sac_class() -> type[PrimitiveSAC]:
     return PrimitiveSAC
 
 
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
-    return primitive_sac_class()(
+    return PrimitiveSAC(
         "CnnPolicy" if obs == "pixels" else "MlpPolicy",
         env,
         learning_rate=cfg.learning_rate,

@@ -60,6 +60,19 @@ def run(
     write: bool = True,
     reward: str = "sparse",
 ) -> dict:
+    import raps
+    from raps.suites import task_rewards
+
+    # Every job is checked before the first one starts: a bad task would otherwise fail only after hours.
+    tasks = tuple(t.strip() for t in tasks)
+    known = raps.list_tasks()
+    for task in tasks:
+        if task not in known:
+            raise ValueError(f"unknown task {task!r}; registered tasks: {known}")
+        if reward not in task_rewards(task):
+            raise ValueError(
+                f"reward={reward!r}: {task} has no shaped reward; it offers {list(task_rewards(task))}"
+            )
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     runs = {}
@@ -79,8 +92,9 @@ def run(
                     stderr=subprocess.STDOUT,
                 )
             )
-        for p in procs:
-            p.wait()
+        failed = [p.args for p in procs if p.wait() != 0]
+        if failed:
+            raise RuntimeError(f"{len(failed)} training run(s) failed (logs in {out}): {failed}")
     lines = [
         "| task | control | seed | env steps | updates | final eval success | eval success >= 0.9 at (min) |",
         "|---|---|---|---|---|---|---|",
