@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+import gymnasium as gym
 import numpy as np
 
 from raps.agents.dreamer.agent import DreamerConfig
@@ -47,6 +48,10 @@ class TrainConfig:
     obs: Literal["pixels", "state"] = "state"
     reward: Literal["sparse", "dense"] = "sparse"
     """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite)."""
+    start_noise: float = 0.0
+    """Exploring starts (SAC/PPO, beyond the paper): every training episode starts with the hand moved by
+    a uniform random offset of up to this many m per axis (reset option start_offset); evaluation
+    episodes start from the task's own reset. 0: off."""
     total_steps: int = 20_000
     """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
     seed: int = 0
@@ -127,6 +132,15 @@ def _validate_reward(cfg: TrainConfig) -> None:
 
 
 def _validate_exploration(cfg: TrainConfig) -> None:
+    noise = cfg.start_noise
+    if not isinstance(noise, (int, float)) or not 0.0 <= noise <= 0.5:
+        raise ValueError(f"start_noise must be between 0 and 0.5 (m), got {noise!r}")
+    if noise and cfg.algo == "dreamer":
+        raise ValueError("start_noise is implemented for SAC and PPO, not algo='dreamer'")
+    if noise and cfg.control == "joint_velocity":
+        raise ValueError(
+            "start_noise moves the hand through the mocap weld; control='joint_velocity' has none"
+        )
     explore = cfg.sac.primitive_explore
     if not isinstance(explore, (int, float)) or not 0.0 <= explore <= 1.0:
         raise ValueError(f"sac.primitive_explore must be a probability between 0 and 1, got {explore!r}")
@@ -217,6 +231,28 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
         seed=seed,
         **env_kwargs,
     )
+
+
+class RandomStart(gym.Wrapper):
+    """Exploring starts for a training env: each reset first moves the hand by a uniform random offset of
+    up to `radius` m per axis (reset option start_offset), drawn from this wrapper's own generator
+    (saved with the run's checkpoints). A reset that names its own start_offset keeps it."""
+
+    def __init__(self, env, radius: float, seed):
+        super().__init__(env)
+        self.radius = float(radius)
+        self.rng = np.random.default_rng(seed)
+        #: The generator's state before the latest reset's draw: what a checkpoint saves, because
+        #: checkpoints fall on episode boundaries, after the VecEnv's automatic reset, and the resumed
+        #: run resets once more and must draw that episode's offset again.
+        self.state_before_reset = self.rng.bit_generator.state
+
+    def reset(self, *, seed=None, options=None):
+        self.state_before_reset = self.rng.bit_generator.state
+        options = dict(options or {})
+        if "start_offset" not in options:
+            options["start_offset"] = self.rng.uniform(-self.radius, self.radius, 3)
+        return self.env.reset(seed=seed, options=options)
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:

@@ -395,3 +395,60 @@ def test_bad_primitive_exploration(tmp_path, explore, algo, control, match):
     with pytest.raises(ValueError, match=match):
         train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, primitive_explore=explore)))
     assert not (tmp_path / "d").exists()
+
+
+def test_exploring_starts_move_training_resets_only(tmp_path):
+    import dataclasses
+
+    from raps.agents.sb3_trainer import make_vec_env
+    from raps.train import derive
+
+    cfg = dataclasses.replace(tiny(tmp_path / "s", "sac", "primitives"), start_noise=0.2)
+    derived = derive(cfg)
+    train_venv = make_vec_env(cfg, derived, 1, 0, training=True)
+    eval_venv = make_vec_env(cfg, derived, 1, 0)
+    train_hands = np.array([train_venv.reset()[0, :3] for _ in range(4)])
+    eval_hands = np.array([eval_venv.reset()[0, :3] for _ in range(2)])
+    np.testing.assert_array_equal(eval_hands[0], eval_hands[1])  # the task's own reset
+    assert np.all(np.abs(train_hands - eval_hands[0]).max(axis=1) > 0.005)
+    assert len({tuple(h.round(4)) for h in train_hands}) == 4
+    assert np.all(np.abs(train_hands - eval_hands[0]) < 0.2 + 1e-3)
+
+
+def test_resume_equals_uninterrupted_with_exploring_starts(tmp_path):
+    import dataclasses
+
+    def cfg(path, total, **kw):
+        return dataclasses.replace(tiny(path, "sac", "primitives", total=total, **kw), start_noise=0.2)
+
+    full = train(cfg(tmp_path / "full", 80))
+    train(cfg(tmp_path / "part", 40))
+    part = train(cfg(tmp_path / "part", 80, resume=True))
+    keep = ("env_steps", "updates", "low_level_steps", "train_return", "eval_return")
+    assert [[r[c] for c in keep] for r in rows(full)] == [[r[c] for c in keep] for r in rows(part)]
+    import pickle
+
+    def observations(run):
+        with open(run / "checkpoints" / "step_80" / "replay_buffer.pkl", "rb") as f:
+            buffer = pickle.load(f)
+        return buffer.observations[: buffer.pos]
+
+    # Every stored state (the hand position first) is the same: the resumed run drew the same starts.
+    np.testing.assert_array_equal(observations(full), observations(part))
+    plain = train(tiny(tmp_path / "plain", "sac", "primitives", total=80))
+    assert not np.array_equal(observations(plain)[:, 0, :3], observations(full)[:, 0, :3])
+
+
+@pytest.mark.parametrize(
+    "noise,algo,control,match",
+    [
+        (0.8, "sac", "primitives", "between 0 and 0.5"),
+        (0.2, "dreamer", "primitives", "SAC and PPO"),
+    ],
+)
+def test_bad_exploring_starts(tmp_path, noise, algo, control, match):
+    import dataclasses
+
+    with pytest.raises(ValueError, match=match):
+        train(dataclasses.replace(tiny(tmp_path / "d", algo, control), start_noise=noise))
+    assert not (tmp_path / "d").exists()

@@ -16,14 +16,30 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
 from raps.agents.common import save_video, summarize, video_env_kwargs
 from raps.agents.sb3 import make_ppo, make_sac
-from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, make_env, rng_state, set_rng_state
+from raps.train import (
+    Derived,
+    MetricsLog,
+    RandomStart,
+    TrainConfig,
+    latest_checkpoint,
+    make_env,
+    rng_state,
+    set_rng_state,
+)
 
 
-def make_vec_env(cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, **env_kwargs):
+def make_vec_env(
+    cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, training: bool = False, **env_kwargs
+):
     """DummyVecEnv of `n_envs` RapsEnvs (+ frame stack for pixels). On 2 cores a subprocess per env
-    costs more than it saves; the sim step itself releases nothing to overlap."""
+    costs more than it saves; the sim step itself releases nothing to overlap. Training envs get the
+    config's exploring starts (`start_noise`), each from its own generator."""
 
-    venv = DummyVecEnv([lambda: make_env(cfg, derived, seed, **env_kwargs) for _ in range(n_envs)])
+    def build(i: int):
+        env = make_env(cfg, derived, seed, **env_kwargs)
+        return RandomStart(env, cfg.start_noise, [seed, 11, i]) if training and cfg.start_noise else env
+
+    venv = DummyVecEnv([lambda i=i: build(i) for i in range(n_envs)])
     if cfg.obs == "pixels" and cfg.frame_stack > 1:
         venv = VecFrameStack(venv, cfg.frame_stack)
     return venv
@@ -46,6 +62,24 @@ def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
                 frames += _base_env(venv).render()
         results.append((ret, success, used))
     return summarize(results)
+
+
+def _start_wrappers(venv) -> list[RandomStart]:
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    return [e for e in venv.envs if isinstance(e, RandomStart)]
+
+
+def _save_rng(model, venv) -> dict:
+    state = rng_state(model.action_space)
+    state["starts"] = [w.state_before_reset for w in _start_wrappers(venv)]
+    return state
+
+
+def _load_rng(state: dict, model, venv) -> None:
+    set_rng_state(state, model.action_space)
+    for wrapper, saved in zip(_start_wrappers(venv), state.get("starts", []), strict=False):
+        wrapper.rng.bit_generator.state = saved
 
 
 def _base_env(venv):
@@ -206,7 +240,7 @@ class RunCallback(BaseCallback):
         if hasattr(self.model, "replay_buffer") and self.model.replay_buffer is not None:
             self.model.save_replay_buffer(path / "replay_buffer.pkl")
         with open(path / "rng.pkl", "wb") as f:
-            pickle.dump(rng_state(self.model.action_space), f)
+            pickle.dump(_save_rng(self.model, self.model.get_env()), f)
         (path / "counters.json").write_text(json.dumps(self.counters(step)))
 
 
@@ -226,7 +260,7 @@ def algo_class(algo: str):
 
 def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     torch.set_num_threads(max(1, torch.get_num_threads()))
-    venv = make_vec_env(cfg, derived, derived.n_envs, cfg.seed)
+    venv = make_vec_env(cfg, derived, derived.n_envs, cfg.seed, training=True)
     eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
     names = [p.name for p in _base_env(venv).primitives] or ["raw"]
     metrics = MetricsLog(run / "metrics.csv", names)
@@ -238,7 +272,7 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
             model.load_replay_buffer(ckpt / "replay_buffer.pkl")
         counters = json.loads((ckpt / "counters.json").read_text())
         with open(ckpt / "rng.pkl", "rb") as f:
-            set_rng_state(pickle.load(f), model.action_space)
+            _load_rng(pickle.load(f), model, venv)
         metrics.start(keep_rows_upto=counters["step"])
         print(f"resuming {run} from {ckpt.name}")
     else:
