@@ -67,6 +67,6 @@ def test_plot_labels_name_non_paper_settings(tmp_path):
         return path
 
     assert run_label(run("a")) == "sac primitives s2"
-    dense = run("b", reward="dense", sac={"primitive_explore": 0.3})
-    assert run_label(dense) == "sac primitives s2 dense explore 0.3"
+    dense = run("b", reward="dense", start_noise=0.2, sac={"primitive_explore": 0.3})
+    assert run_label(dense) == "sac primitives s2 dense starts 0.2 explore 0.3"
     assert run_label(tmp_path / "missing") == "missing"

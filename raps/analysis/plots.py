@@ -28,6 +28,8 @@ def run_label(run: Path) -> str:
         # Settings that differ from the paper's are named, so that compared runs stay apart.
         if c.get("reward", "sparse") != "sparse":
             label += f" {c['reward']}"
+        if c.get("start_noise"):
+            label += f" starts {c['start_noise']:g}"
         if c.get("sac", {}).get("primitive_explore") and c["algo"] == "sac":
             label += f" explore {c['sac']['primitive_explore']:g}"
         return label
