@@ -124,10 +124,6 @@ class PrimitiveSAC(SAC):
         return action, buffer_action
 
 
-def primitive_sac_class() -> type[PrimitiveSAC]:
-    return PrimitiveSAC
-
-
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
     return PrimitiveSAC(
         "CnnPolicy" if obs == "pixels" else "MlpPolicy",

@@ -253,9 +253,9 @@ def _build(cfg: TrainConfig, derived: Derived, venv):
 def algo_class(algo: str):
     from stable_baselines3 import PPO
 
-    from raps.agents.sb3 import primitive_sac_class
+    from raps.agents.sb3 import PrimitiveSAC
 
-    return {"sac": primitive_sac_class(), "ppo": PPO}[algo]
+    return {"sac": PrimitiveSAC, "ppo": PPO}[algo]
 
 
 def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
