@@ -21,13 +21,12 @@ from gymnasium import spaces
 
 from raps.primitives import ActionCodec, build_specs, execute
 from raps.render import FastRenderer
-from raps.suites.base import LowLevelControl, Task
+from raps.suites.base import REWARDS, LowLevelControl, Task
 
 CONTROLS = ("primitives", "raw", "joint_velocity")
 #: Controls that only some suites offer, and which ones (for the error message).
 SUITE_CONTROLS = {"joint_velocity": "kitchen"}
 OBS_MODES = ("pixels", "state", "both")
-REWARDS = ("sparse", "dense")
 
 
 class RapsEnv(gym.Env):

@@ -83,6 +83,7 @@ class TrainConfig:
 
 def validate(cfg: TrainConfig) -> None:
     import raps
+    from raps.suites import check_reward
 
     if cfg.algo not in ALGOS:
         raise ValueError(f"algo={cfg.algo!r} is not allowed; choose one of {list(ALGOS)}")
@@ -111,7 +112,7 @@ def validate(cfg: TrainConfig) -> None:
     tasks = raps.list_tasks()
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
-    _validate_reward(cfg)
+    check_reward(cfg.task, cfg.reward)
     _validate_exploration(cfg)
     _validate_demos(cfg, tasks)
     if cfg.device == "cuda":
@@ -119,16 +120,6 @@ def validate(cfg: TrainConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
-
-
-def _validate_reward(cfg: TrainConfig) -> None:
-    from raps.suites import task_rewards
-
-    if cfg.reward not in ("sparse", "dense"):
-        raise ValueError(f"reward={cfg.reward!r} is not allowed; choose 'sparse' or 'dense'")
-    offered = task_rewards(cfg.task)
-    if cfg.reward not in offered:
-        raise ValueError(f"reward={cfg.reward!r}: {cfg.task} has no shaped reward; it offers {list(offered)}")
 
 
 def _validate_exploration(cfg: TrainConfig) -> None:

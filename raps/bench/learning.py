@@ -61,7 +61,7 @@ def run(
     reward: str = "sparse",
 ) -> dict:
     import raps
-    from raps.suites import task_rewards
+    from raps.suites import check_reward
 
     # Every job is checked before the first one starts: a bad task would otherwise fail only after hours.
     tasks = tuple(t.strip() for t in tasks)
@@ -69,10 +69,7 @@ def run(
     for task in tasks:
         if task not in known:
             raise ValueError(f"unknown task {task!r}; registered tasks: {known}")
-        if reward not in task_rewards(task):
-            raise ValueError(
-                f"reward={reward!r}: {task} has no shaped reward; it offers {list(task_rewards(task))}"
-            )
+        check_reward(task, reward)
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     runs = {}

@@ -7,7 +7,7 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from raps.suites.base import SuiteDefaults, Task
+from raps.suites.base import REWARDS, SuiteDefaults, Task
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,15 @@ def task_rewards(task_id: str) -> tuple[str, ...]:
     """Reward modes a task offers (its suite's `Task.rewards`), without building it."""
     prefix, _ = split_task_id(task_id)
     return getattr(SUITES[prefix].load(), SUITES[prefix].task_class).rewards
+
+
+def check_reward(task_id: str, reward: str) -> None:
+    """Raise a clear ValueError unless `reward` is a reward mode and `task_id` offers it."""
+    if reward not in REWARDS:
+        raise ValueError(f"reward={reward!r} is not allowed; choose one of {list(REWARDS)}")
+    offered = task_rewards(task_id)
+    if reward not in offered:
+        raise ValueError(f"reward={reward!r}: {task_id} has no shaped reward; it offers {list(offered)}")
 
 
 def make_task(task_id: str, seed: int = 0, **task_kwargs) -> Task:

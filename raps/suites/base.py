@@ -37,6 +37,10 @@ MOCAP_LOW_LEVEL_STEPS = {
 }
 
 
+#: Reward modes: "sparse" (success, the paper's) and "dense" (a suite's own shaped reward).
+REWARDS = ("sparse", "dense")
+
+
 @dataclass(frozen=True)
 class SuiteDefaults:
     """Per-suite primitive data and episode defaults."""
