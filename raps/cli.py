@@ -166,8 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--reward",
         default="sparse",
-        choices=["sparse", "dense"],
-        help="learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped reward)",
+        choices=["sparse", "dense", "progress"],
+        help=(
+            "learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped "
+            "reward; progress: success plus distance shaping, Meta-World)"
+        ),
     )
     bench.add_argument(
         "--seeds",

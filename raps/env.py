@@ -61,10 +61,7 @@ class RapsEnv(gym.Env):
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         _check_choice("reward", reward, REWARDS)
         if reward not in task.rewards:
-            raise ValueError(
-                f"reward={reward!r} is not offered by this task (it has no shaped reward); it offers "
-                f"{list(task.rewards)}"
-            )
+            raise ValueError(f"reward={reward!r} is not offered by this task; it offers {list(task.rewards)}")
         for label, value in (
             ("image_size", image_size),
             ("success_check_every", success_check_every),
@@ -149,6 +146,7 @@ class RapsEnv(gym.Env):
         self.task.reset()
         if offset is not None:
             self._move_start(offset)
+        self._potential = self.task.potential() if self.reward_mode == "progress" else 0.0
         self._t = 0
         self._completed, self._reached = set(), set()
         self._bad_qacc = self._qacc_warnings()
@@ -238,6 +236,11 @@ class RapsEnv(gym.Env):
                 reward = 0.0
         else:
             reward = 1.0 if success else 0.0
+            if self.reward_mode == "progress":
+                potential = float(self.task.potential())
+                if np.isfinite(potential):
+                    reward += potential - self._potential
+                    self._potential = potential
         terminated = bool(success and self.terminate_on_success)
         truncated = self._t >= self.horizon
         if self._qacc_warnings() > self._bad_qacc or not np.all(np.isfinite(self.task.data.qpos)):

@@ -46,12 +46,16 @@ class TrainConfig:
     control: Literal["primitives", "raw", "joint_velocity"] = "primitives"
     """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only)."""
     obs: Literal["pixels", "state"] = "state"
-    reward: Literal["sparse", "dense"] = "sparse"
-    """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite)."""
+    reward: Literal["sparse", "dense", "progress"] = "sparse"
+    """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite);
+    progress: success plus potential-based shaping on hand-object and object-goal distance (Meta-World)."""
     start_noise: float = 0.0
     """Exploring starts (SAC/PPO, beyond the paper): every training episode starts with the hand moved by
     a uniform random offset of up to this many m per axis (reset option start_offset); evaluation
     episodes start from the task's own reset. 0: off."""
+    start_fraction: float = 1.0
+    """With start_noise: the share of training episodes that start moved; the others start from the
+    task's own reset, the state evaluation starts from (1: every episode moved)."""
     total_steps: int = 20_000
     """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
     seed: int = 0
@@ -132,6 +136,11 @@ def _validate_exploration(cfg: TrainConfig) -> None:
         raise ValueError(
             "start_noise moves the hand through the mocap weld; control='joint_velocity' has none"
         )
+    fraction = cfg.start_fraction
+    if not isinstance(fraction, (int, float)) or not 0.0 < fraction <= 1.0:
+        raise ValueError(f"start_fraction must be a share in (0, 1], got {fraction!r}")
+    if fraction != 1.0 and not noise:
+        raise ValueError("start_fraction is the share of moved starts: set start_noise > 0 with it")
     explore = cfg.sac.primitive_explore
     if not isinstance(explore, (int, float)) or not 0.0 <= explore <= 1.0:
         raise ValueError(f"sac.primitive_explore must be a probability between 0 and 1, got {explore!r}")
@@ -225,13 +234,14 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
 
 
 class RandomStart(gym.Wrapper):
-    """Exploring starts for a training env: each reset first moves the hand by a uniform random offset of
-    up to `radius` m per axis (reset option start_offset), drawn from this wrapper's own generator
-    (saved with the run's checkpoints). A reset that names its own start_offset keeps it."""
+    """Exploring starts for a training env: a reset first moves the hand by a uniform random offset of up
+    to `radius` m per axis (reset option start_offset), with probability `fraction` (else it is the
+    task's own reset), drawn from this wrapper's own generator (saved with the run's checkpoints). A reset
+    that names its own start_offset keeps it."""
 
-    def __init__(self, env, radius: float, seed):
+    def __init__(self, env, radius: float, seed, fraction: float = 1.0):
         super().__init__(env)
-        self.radius = float(radius)
+        self.radius, self.fraction = float(radius), float(fraction)
         self.rng = np.random.default_rng(seed)
         #: The generator's state before the latest reset's draw: what a checkpoint saves, because
         #: checkpoints fall on episode boundaries, after the VecEnv's automatic reset, and the resumed
@@ -241,8 +251,12 @@ class RandomStart(gym.Wrapper):
     def reset(self, *, seed=None, options=None):
         self.state_before_reset = self.rng.bit_generator.state
         options = dict(options or {})
-        if "start_offset" not in options:
-            options["start_offset"] = self.rng.uniform(-self.radius, self.radius, 3)
+        # The offset is drawn whether or not this reset moves (and the coin only when fraction < 1, so
+        # runs with every start moved keep their stream).
+        moved = self.fraction >= 1.0 or self.rng.random() < self.fraction
+        offset = self.rng.uniform(-self.radius, self.radius, 3)
+        if "start_offset" not in options and moved:
+            options["start_offset"] = offset
         return self.env.reset(seed=seed, options=options)
 
 

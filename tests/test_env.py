@@ -218,9 +218,48 @@ def test_dense_reward_is_metaworlds_shaped_reward():
         assert reward == pytest.approx(mw.evaluate_state(obs, action)[0], rel=1e-6)
 
 
+@pytest.mark.parametrize("control", ["primitives", "raw"])
+def test_progress_reward_is_success_plus_the_change_of_the_potential(control):
+    from raps.scripted import solutions
+
+    env = raps.make("metaworld-sweep-into", control=control, obs="state", reward="progress", seed=2)
+    task = env.unwrapped.task
+    env.reset()
+    # The potential is minus (hand-object + object-goal distance), in units of that sum at the reset.
+    assert task.potential() == pytest.approx(-1.0)
+    if control == "primitives":
+        actions = solutions()["metaworld-sweep-into"](env.unwrapped)  # reads the state as it goes
+    else:
+        actions = [np.array([-0.5, 0.0, -1.0, -1.0])] * 3 + [np.array([0.0, 1.0, 0.0, -1.0])] * 3
+    before, total = task.potential(), 0.0
+    for action in actions:
+        _, reward, _, _, info = env.step(action)
+        after = task.potential()
+        assert reward == pytest.approx(float(info["success"]) + after - before, abs=1e-9)
+        total, before = total + reward - float(info["success"]), after
+    # The shaping telescopes: an episode's shaping is the potential's change from the reset.
+    assert total == pytest.approx(task.potential() + 1.0, abs=1e-9)
+    if control == "primitives":
+        assert info["success"] and task.potential() > -0.4  # puck in the hole, the hand near it
+
+
+def test_progress_potential_counts_the_hand_and_the_object():
+    env = raps.make("metaworld-sweep-into", obs="state", reward="progress", seed=2)
+    task = env.unwrapped.task
+    env.reset()
+    toward = task.object_pos() - env.unwrapped.arm.ee_pos()
+    _, reward, _, _, _ = env.step(env.unwrapped.encode_action("move_delta_ee_pose", *(0.5 * toward)))
+    assert reward > 0.05  # the hand moved halfway to the puck: positive shaping, no success yet
+    env.reset()
+    _, reward, _, _, _ = env.step(env.unwrapped.encode_action("lift", 0.2))
+    assert reward < -0.05  # away from the puck
+
+
 def test_reward_option_errors():
-    with pytest.raises(ValueError, match="reward='shaped' is not allowed.*sparse.*dense"):
+    with pytest.raises(ValueError, match="reward='shaped' is not allowed.*sparse.*dense.*progress"):
         raps.make(TASK, obs="state", reward="shaped")
     pytest.importorskip("gymnasium_robotics")
     with pytest.raises(ValueError, match="reward='dense' is not offered.*'sparse'"):
         raps.make("kitchen-microwave", obs="state", reward="dense")
+    with pytest.raises(ValueError, match="reward='progress' is not offered.*'sparse'"):
+        raps.make("kitchen-microwave", obs="state", reward="progress")

@@ -288,7 +288,7 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
     run = tmp_path / "run"
     argv = ["train", "--task", "kitchen-microwave", "--reward", "dense", "--run-dir", str(run)]
     assert main(argv) == 2
-    assert "kitchen-microwave has no shaped reward; it offers ['sparse']" in capsys.readouterr().err
+    assert "kitchen-microwave does not offer it; it offers ['sparse']" in capsys.readouterr().err
     assert not run.exists()
 
 
@@ -296,7 +296,7 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
     "tasks,reward,match",
     [
         (("metaworld-nope",), "sparse", "unknown task"),
-        ((TASK, "kitchen-microwave"), "dense", "no shaped reward"),
+        ((TASK, "kitchen-microwave"), "dense", "does not offer it"),
     ],
 )
 def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, match):
@@ -415,6 +415,19 @@ def test_exploring_starts_move_training_resets_only(tmp_path):
     assert np.all(np.abs(train_hands - eval_hands[0]) < 0.2 + 1e-3)
 
 
+def test_exploring_starts_fraction_mixes_in_the_reset_pose(tmp_path):
+    import dataclasses
+
+    from raps.agents.sb3_trainer import make_vec_env
+    from raps.train import derive
+
+    cfg = dataclasses.replace(tiny(tmp_path / "s", "sac", "primitives"), start_noise=0.2, start_fraction=0.5)
+    train_venv = make_vec_env(cfg, derive(cfg), 1, 0, training=True)
+    reset_hand = make_vec_env(cfg, derive(cfg), 1, 0).reset()[0, :3]
+    moved = [not np.array_equal(train_venv.reset()[0, :3], reset_hand) for _ in range(12)]
+    assert 0 < sum(moved) < 12  # some episodes from the reset pose, some moved
+
+
 def test_resume_equals_uninterrupted_with_exploring_starts(tmp_path):
     import dataclasses
 
@@ -451,4 +464,19 @@ def test_bad_exploring_starts(tmp_path, noise, algo, control, match):
 
     with pytest.raises(ValueError, match=match):
         train(dataclasses.replace(tiny(tmp_path / "d", algo, control), start_noise=noise))
+    assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize(
+    "noise,fraction,match",
+    [(0.2, 0.0, r"share in \(0, 1\]"), (0.2, 1.5, "share"), (0.0, 0.5, "set start_noise")],
+)
+def test_bad_start_fraction(tmp_path, noise, fraction, match):
+    import dataclasses
+
+    cfg = dataclasses.replace(
+        tiny(tmp_path / "d", "sac", "primitives"), start_noise=noise, start_fraction=fraction
+    )
+    with pytest.raises(ValueError, match=match):
+        train(cfg)
     assert not (tmp_path / "d").exists()

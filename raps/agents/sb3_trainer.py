@@ -37,7 +37,9 @@ def make_vec_env(
 
     def build(i: int):
         env = make_env(cfg, derived, seed, **env_kwargs)
-        return RandomStart(env, cfg.start_noise, [seed, 11, i]) if training and cfg.start_noise else env
+        if training and cfg.start_noise:
+            return RandomStart(env, cfg.start_noise, [seed, 11, i], cfg.start_fraction)
+        return env
 
     venv = DummyVecEnv([lambda i=i: build(i) for i in range(n_envs)])
     if cfg.obs == "pixels" and cfg.frame_stack > 1:

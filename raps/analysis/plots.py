@@ -30,6 +30,8 @@ def run_label(run: Path) -> str:
             label += f" {c['reward']}"
         if c.get("start_noise"):
             label += f" starts {c['start_noise']:g}"
+            if c.get("start_fraction", 1.0) != 1.0:
+                label += f" x{c['start_fraction']:g}"
         if c.get("sac", {}).get("primitive_explore") and c["algo"] == "sac":
             label += f" explore {c['sac']['primitive_explore']:g}"
         return label

@@ -37,8 +37,9 @@ MOCAP_LOW_LEVEL_STEPS = {
 }
 
 
-#: Reward modes: "sparse" (success, the paper's) and "dense" (a suite's own shaped reward).
-REWARDS = ("sparse", "dense")
+#: Reward modes: "sparse" (success, the paper's), "dense" (a suite's own shaped reward) and "progress"
+#: (success plus potential-based shaping on hand-object and object-goal distances, see `Task.potential`).
+REWARDS = ("sparse", "dense", "progress")
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,8 @@ class Task:
     subtasks: tuple[str, ...] = ()
     #: Simulator steps one native (raw) action runs (its frame skip).
     raw_low_level_steps: int = 1
-    #: Reward modes: "sparse" (success) everywhere, "dense" where the suite ships a shaped reward.
+    #: Reward modes: "sparse" (success) everywhere; "dense" where the suite ships a shaped reward;
+    #: "progress" where the task implements `potential`.
     rewards: tuple[str, ...] = ("sparse",)
 
     def seed(self, seed: int) -> None:
@@ -117,6 +119,13 @@ class Task:
     def shaped_reward(self) -> float:
         """The suite's own shaped reward for the current state (reward="dense"; called once per step,
         after it)."""
+        raise NotImplementedError
+
+    def potential(self) -> float:
+        """Shaping potential of the current state for reward="progress" (<= 0, 0 at the goal): minus the
+        hand-object plus object-goal distance, in units of that sum at the task's reset. The env adds its
+        change over a step to the success reward, which leaves the optimal policies of the sparse task
+        unchanged (potential-based shaping, Ng, Harada and Russell 1999)."""
         raise NotImplementedError
 
     def completed(self) -> frozenset[str]:

@@ -75,7 +75,7 @@ def sawyer_arm_config(env) -> MocapArmConfig:
 
 class MetaworldTask(Task):
     defaults = DEFAULTS
-    rewards = ("sparse", "dense")
+    rewards = ("sparse", "dense", "progress")
 
     def __init__(self, name: str, seed: int = 0):
         classes = _env_classes()
@@ -93,6 +93,7 @@ class MetaworldTask(Task):
         self._state: np.ndarray | None = None
         self._probe_action = np.zeros(4)
         self._step_reward: float | None = None  # Meta-World's own reward of the last raw step
+        self._potential_scale = 1.0  # reward="progress": the distance sum at the latest reset
 
     def reset(self) -> None:
         # Meta-World's reset leaves solver warm-starts, mocap pose and actuator state from the previous
@@ -103,6 +104,7 @@ class MetaworldTask(Task):
         self.env.max_path_length = 10**9  # the episode length is ours (RapsEnv), not Meta-World's
         self._state = obs.astype(np.float32)
         self.arm.reset()
+        self._potential_scale = max(self._distances(), 1e-3)
 
     def start_moved(self) -> None:
         # As Meta-World's reset does: the previous-frame half of the observation equals the current one.
@@ -139,6 +141,16 @@ class MetaworldTask(Task):
             reward, self._step_reward = self._step_reward, None
             return reward
         return self._evaluate()[0]
+
+    def _distances(self) -> float:
+        """Hand (tool centre) to object plus object to goal, m: what reward="progress" shapes on."""
+        obj = self.object_pos()
+        return float(np.linalg.norm(self.env.tcp_center - obj) + np.linalg.norm(obj - self.goal_pos()))
+
+    def potential(self) -> float:
+        # Positions of the state the step ended in (after `mj_step` they are one integration behind).
+        mujoco.mj_forward(self.model, self.data)
+        return -self._distances() / self._potential_scale
 
     def raw_step(self, action: np.ndarray) -> bool:
         obs, reward, _, _, info = self.env.step(action)
