@@ -74,7 +74,11 @@ def _bench(args) -> int:
                 else ("metaworld-drawer-close", "metaworld-sweep-into")
             )
             learning.run(
-                tasks=tasks, seeds=tuple(range(args.seeds or 3)), minutes=args.minutes, reward=args.reward
+                tasks=tasks,
+                seeds=tuple(range(args.seeds or 3)),
+                minutes=args.minutes,
+                reward=args.reward,
+                task_seed=args.task_seed,
             )
     return 0
 
@@ -170,6 +174,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=(
             "learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped "
             "reward; progress: success plus distance shaping, Meta-World)"
+        ),
+    )
+    bench.add_argument(
+        "--task-seed",
+        type=int,
+        default=None,
+        help=(
+            "learning: build every run's task with this seed (one Meta-World placement for all seeds, as "
+            "in the paper); default: each seed its own placement"
         ),
     )
     bench.add_argument(

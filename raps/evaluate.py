@@ -37,7 +37,9 @@ def evaluate_run(ec: EvalConfig) -> dict:
     if ckpt is None:
         raise ValueError(f"{run} has no complete checkpoint yet")
     cfg = config_from_json(json.loads((run / "config.json").read_text()))
-    cfg = dataclasses.replace(cfg, task=ec.task or cfg.task, seed=cfg.seed if ec.seed is None else ec.seed)
+    if ec.seed is not None:  # the evaluation's task seed replaces the training's, placement included
+        cfg = dataclasses.replace(cfg, seed=ec.seed, task_seed=None)
+    cfg = dataclasses.replace(cfg, task=ec.task or cfg.task)
     derived = derive(cfg)
     env_kwargs = {} if ec.robot is None else {"robot": ec.robot}
     if cfg.algo == "dreamer":

@@ -59,6 +59,11 @@ class TrainConfig:
     total_steps: int = 20_000
     """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
     seed: int = 0
+    task_seed: int | None = None
+    """Seed the environments are built with: for fixed-goal tasks (Meta-World) it picks the object and
+    goal placement. None: the run's `seed`, so each seed is its own placement. Give one value to train
+    several seeds on one placement, as the paper did (the original code builds every Meta-World task
+    with seed 42)."""
     run_dir: Path | None = None
     """Default: runs/<task>-<algo>-<control>-<obs>-s<seed>."""
     resume: bool = False
@@ -111,6 +116,8 @@ def validate(cfg: TrainConfig) -> None:
         value = getattr(cfg, name)
         if not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if cfg.task_seed is not None and (not isinstance(cfg.task_seed, int) or isinstance(cfg.task_seed, bool)):
+        raise ValueError(f"task_seed must be an int or None (the run's seed), got {cfg.task_seed!r}")
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
     tasks = raps.list_tasks()
@@ -228,7 +235,7 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
         reward=cfg.reward,
         image_size=derived.image_size,
         horizon=cfg.horizon,
-        seed=seed,
+        seed=seed if cfg.task_seed is None else cfg.task_seed,
         **env_kwargs,
     )
 

@@ -309,19 +309,47 @@ def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, matc
     assert not (tmp_path / "out").exists()
 
 
-def test_learning_benchmark_runs_both_controls_with_the_reward_asked_for(tmp_path, monkeypatch):
+def test_learning_benchmark_runs_both_controls_with_the_reward_and_placement_asked_for(tmp_path, monkeypatch):
     from raps.bench import learning
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("RAPS_BENCH_FILE", str(tmp_path / "bench.md"))
-    summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=tmp_path / "out", reward="dense")
+    out = tmp_path / "out"
+    summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=out, reward="dense", task_seed=3)
     assert set(summary) == {(TASK, "primitives", 0), (TASK, "raw", 0)}
     for control in ("primitives", "raw"):
-        saved = json.loads((tmp_path / "out" / f"{TASK}-dense-{control}-s0" / "config.json").read_text())
-        assert saved["config"]["reward"] == "dense" and saved["config"]["control"] == control
+        saved = json.loads((out / f"{TASK}-dense-{control}-s0-t3" / "config.json").read_text())["config"]
+        assert (saved["reward"], saved["control"], saved["seed"], saved["task_seed"]) == (
+            "dense",
+            control,
+            0,
+            3,
+        )
     report = (tmp_path / "bench.md").read_text()
-    assert "raps bench learning --minutes 0.02 --reward dense" in report
-    assert (tmp_path / "docs" / "plots" / f"learning_{TASK}_dense.png").exists()
+    assert "raps bench learning --minutes 0.02 --reward dense --task-seed 3" in report
+    assert (tmp_path / "docs" / "plots" / f"learning_{TASK}_dense_t3.png").exists()
+
+
+def test_task_seed_fixes_the_placement_across_run_seeds(tmp_path):
+    import dataclasses
+
+    from raps.agents.sb3_trainer import make_vec_env
+    from raps.train import derive
+
+    def placement(seed, task_seed):
+        cfg = dataclasses.replace(
+            tiny(tmp_path / "p", "sac", "primitives", task="metaworld-sweep-into"),
+            seed=seed,
+            task_seed=task_seed,
+        )
+        return make_vec_env(cfg, derive(cfg), 1, seed).reset()[0, 4:7]  # the puck
+
+    np.testing.assert_array_equal(placement(0, 5), placement(1, 5))
+    assert not np.array_equal(placement(0, None), placement(1, None))
+    np.testing.assert_array_equal(placement(1, None), placement(7, 1))
+    with pytest.raises(ValueError, match="task_seed must be an int or None"):
+        train(dataclasses.replace(tiny(tmp_path / "bad", "sac", "primitives"), task_seed="42"))
+    assert not (tmp_path / "bad").exists()
 
 
 def test_primitive_exploration_replaces_the_primitive_choice(tmp_path):

@@ -13,7 +13,10 @@ from raps.analysis.plots import load_metrics, plot_runs
 from raps.bench.common import append_report
 
 
-def _command(task: str, control: str, seed: int, minutes: float, run: Path, reward: str) -> list[str]:
+def _command(
+    task: str, control: str, seed: int, minutes: float, run: Path, reward: str, task_seed: int | None
+) -> list[str]:
+    placement = [] if task_seed is None else ["--task-seed", str(task_seed)]
     return [
         sys.executable,
         "-m",
@@ -48,6 +51,7 @@ def _command(task: str, control: str, seed: int, minutes: float, run: Path, rewa
         "1000000",
         "--eval-episodes",
         "1",
+        *placement,
     ]
 
 
@@ -59,6 +63,7 @@ def run(
     parallel: int = 2,
     write: bool = True,
     reward: str = "sparse",
+    task_seed: int | None = None,
 ) -> dict:
     import raps
     from raps.suites import check_reward
@@ -76,14 +81,15 @@ def run(
     for i in range(0, len(jobs), parallel):
         procs = []
         for task, control, seed in jobs[i : i + parallel]:
-            name = f"{task}-{reward}-{control}-s{seed}" if reward != "sparse" else f"{task}-{control}-s{seed}"
+            name = f"{task}-{reward}" if reward != "sparse" else task
+            name += f"-{control}-s{seed}" + ("" if task_seed is None else f"-t{task_seed}")
             path = out / name
             runs[(task, control, seed)] = path
             path.parent.mkdir(parents=True, exist_ok=True)
             log = open(out / f"{name}.log", "w")
             procs.append(
                 subprocess.Popen(
-                    _command(task, control, seed, minutes, path, reward),
+                    _command(task, control, seed, minutes, path, reward, task_seed),
                     env=env,
                     stdout=log,
                     stderr=subprocess.STDOUT,
@@ -107,18 +113,21 @@ def run(
             f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
             f"{'-' if hit is None else f'{hit:.1f}'} |"
         )
-    tag = "" if reward == "sparse" else f"_{reward}"
+    tag = ("" if reward == "sparse" else f"_{reward}") + ("" if task_seed is None else f"_t{task_seed}")
+    placement = "" if task_seed is None else f", placement of task seed {task_seed}"
     for task in tasks:
         png = plot_runs(
             [runs[(task, c, s)] for c in ("primitives", "raw") for s in seeds],
             Path("docs/plots") / f"learning_{task}{tag}.png",
-            title=f"SAC from state, {task}, {reward} reward: primitives vs raw, {minutes:g} min per run",
+            title=f"SAC from state, {task}, {reward} reward{placement}: primitives vs raw, {minutes:g} min",
         )
         lines.append(f"\n![{task}](plots/{png.name})")
     if write:
-        flags = "" if reward == "sparse" else f" --reward {reward}"
+        flags = ("" if reward == "sparse" else f" --reward {reward}") + (
+            "" if task_seed is None else f" --task-seed {task_seed}"
+        )
         append_report(
-            f"Learning: SAC primitives vs raw from state, {reward} reward ({minutes:g} min per run)",
+            f"Learning: SAC primitives vs raw from state, {reward} reward{placement} ({minutes:g} min a run)",
             f"raps bench learning --minutes {minutes:g}{flags}",
             lines,
         )
