@@ -133,6 +133,38 @@ def validate(cfg: TrainConfig) -> None:
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
 
 
+def _validate_her(cfg: TrainConfig) -> None:
+    from raps.agents.her import GOAL_STRATEGIES
+
+    sac = cfg.sac
+    if not sac.her:
+        return
+    if cfg.algo != "sac":
+        raise ValueError(f"sac.her is a SAC replay buffer; algo={cfg.algo!r} has none")
+    if cfg.obs != "state" or cfg.reward != "sparse":
+        raise ValueError(
+            f"sac.her relabels sparse success rewards of state observations; got obs={cfg.obs!r}, "
+            f"reward={cfg.reward!r} (use obs='state', reward='sparse')"
+        )
+    if sac.demos:
+        raise ValueError(
+            "sac.her and sac.demos do not combine (demonstrations go into a plain replay buffer)"
+        )
+    if not isinstance(sac.her_goals, int) or sac.her_goals < 1:
+        raise ValueError(f"sac.her_goals must be a positive integer, got {sac.her_goals!r}")
+    if sac.her_strategy not in GOAL_STRATEGIES:
+        raise ValueError(
+            f"sac.her_strategy={sac.her_strategy!r} is not allowed; choose one of {list(GOAL_STRATEGIES)}"
+        )
+    from raps.suites import make_task
+
+    if make_task(cfg.task).goal_condition() is None:
+        raise ValueError(
+            f"sac.her needs a task whose success is an object-goal distance; {cfg.task} has none "
+            "(Meta-World: sweep-into, hand-insert)"
+        )
+
+
 def _validate_exploration(cfg: TrainConfig) -> None:
     noise = cfg.start_noise
     if not isinstance(noise, (int, float)) or not 0.0 <= noise <= 0.5:
@@ -148,6 +180,7 @@ def _validate_exploration(cfg: TrainConfig) -> None:
         raise ValueError(f"start_fraction must be a share in (0, 1], got {fraction!r}")
     if fraction != 1.0 and not noise:
         raise ValueError("start_fraction is the share of moved starts: set start_noise > 0 with it")
+    _validate_her(cfg)
     explore = cfg.sac.primitive_explore
     if not isinstance(explore, (int, float)) or not 0.0 <= explore <= 1.0:
         raise ValueError(f"sac.primitive_explore must be a probability between 0 and 1, got {explore!r}")

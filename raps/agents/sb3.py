@@ -49,6 +49,15 @@ class SACConfig:
     """Gradient steps of behaviour cloning (squared error of the actor's deterministic action to the
     demonstrated one) before SAC starts, on the demonstrations only (0: none)."""
     bc_learning_rate: float = 1e-3
+    her: bool = False
+    """Hindsight experience replay (beyond the paper): stored transitions are also replayed with goals
+    the object reached later in their episode, rewarded by the task's success test. Sparse reward, state
+    observations, tasks whose success is an object-goal distance (`Task.goal_condition`)."""
+    her_goals: int = 4
+    """Relabeled goals per real one (SB3's n_sampled_goal: a share her_goals / (her_goals + 1) of each
+    batch is relabeled)."""
+    her_strategy: str = "future"
+    """Where relabeled goals come from: "future" (later in the episode), "final" or "episode"."""
     primitive_explore: float = 0.0
     """After the warm-up, the probability that a step runs a uniformly random primitive instead of the
     policy's choice (its arguments stay the policy's sample), as the paper's Dreamer explores (0.3 there;
@@ -125,9 +134,21 @@ class PrimitiveSAC(SAC):
 
 
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
+    her: dict = {}
+    if cfg.her:
+        from stable_baselines3 import HerReplayBuffer
+
+        her = {
+            "replay_buffer_class": HerReplayBuffer,
+            "replay_buffer_kwargs": {
+                "n_sampled_goal": cfg.her_goals,
+                "goal_selection_strategy": cfg.her_strategy,
+            },
+        }
     return PrimitiveSAC(
-        "CnnPolicy" if obs == "pixels" else "MlpPolicy",
+        "MultiInputPolicy" if cfg.her else "CnnPolicy" if obs == "pixels" else "MlpPolicy",
         env,
+        **her,
         learning_rate=cfg.learning_rate,
         buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts,

@@ -37,6 +37,10 @@ def make_vec_env(
 
     def build(i: int):
         env = make_env(cfg, derived, seed, **env_kwargs)
+        if cfg.algo == "sac" and cfg.sac.her:
+            from raps.agents.her import GoalObservation
+
+            env = GoalObservation(env)
         if training and cfg.start_noise:
             return RandomStart(env, cfg.start_noise, [seed, 11, i], cfg.start_fraction)
         return env

@@ -43,6 +43,23 @@ REWARDS = ("sparse", "dense", "progress")
 
 
 @dataclass(frozen=True)
+class GoalCondition:
+    """How a task's success reads as "object within `radius` of the goal" in its state observation, for
+    hindsight relabeling (HER): the state entries of the achieved goal (the object) and of the desired
+    goal, and which of their coordinates the distance counts."""
+
+    achieved: slice
+    desired: slice
+    axes: tuple[int, ...]
+    radius: float
+
+    def success(self, achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        """Success of (batches of) achieved / desired goals, as the task itself decides it."""
+        diff = np.asarray(achieved)[..., list(self.axes)] - np.asarray(desired)[..., list(self.axes)]
+        return np.linalg.norm(diff, axis=-1) <= self.radius
+
+
+@dataclass(frozen=True)
 class SuiteDefaults:
     """Per-suite primitive data and episode defaults."""
 
@@ -127,6 +144,11 @@ class Task:
         change over a step to the success reward, which leaves the optimal policies of the sparse task
         unchanged (potential-based shaping, Ng, Harada and Russell 1999)."""
         raise NotImplementedError
+
+    def goal_condition(self) -> GoalCondition | None:
+        """The task's success as an object-goal distance in its state (for HER), or None where success is
+        not of that form."""
+        return None
 
     def completed(self) -> frozenset[str]:
         """Subtasks complete in the current state (multi-task suites)."""

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
-from raps.suites.base import MOCAP_LOW_LEVEL_STEPS, SuiteDefaults, Task
+from raps.suites.base import MOCAP_LOW_LEVEL_STEPS, GoalCondition, SuiteDefaults, Task
 
 #: The nine shared primitives, then this suite's own (Table 5).
 PRIMITIVES = (*SHARED_PRIMITIVES, "top_grasp")
@@ -71,6 +71,14 @@ def sawyer_arm_config(env) -> MocapArmConfig:
         mocap_low=tuple(env.mocap_low),
         mocap_high=tuple(env.mocap_high),
     )
+
+
+#: Tasks whose Meta-World success is "object within r of the goal" (read from each task's
+#: `evaluate_state`): compared coordinates and r. The object is state[4:7], the goal state[36:39].
+_GOAL_SUCCESS = {
+    "sweep-into": ((0, 1), 0.05),  # the target takes the object's own height: an xy distance
+    "hand-insert": ((0, 1, 2), 0.05),
+}
 
 
 class MetaworldTask(Task):
@@ -151,6 +159,12 @@ class MetaworldTask(Task):
         # Positions of the state the step ended in (after `mj_step` they are one integration behind).
         mujoco.mj_forward(self.model, self.data)
         return -self._distances() / self._potential_scale
+
+    def goal_condition(self) -> GoalCondition | None:
+        if self.name not in _GOAL_SUCCESS:
+            return None
+        axes, radius = _GOAL_SUCCESS[self.name]
+        return GoalCondition(slice(4, 7), slice(36, 39), axes, radius)
 
     def raw_step(self, action: np.ndarray) -> bool:
         obs, reward, _, _, info = self.env.step(action)
