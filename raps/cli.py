@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -79,6 +80,7 @@ def _bench(args) -> int:
                 minutes=args.minutes,
                 reward=args.reward,
                 task_seed=args.task_seed,
+                train_args=tuple(shlex.split(args.train_args)),
             )
     return 0
 
@@ -175,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
             "learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped "
             "reward; progress: success plus distance shaping, Meta-World)"
         ),
+    )
+    bench.add_argument(
+        "--train-args",
+        default="",
+        help="learning: extra `raps train` flags for every run, e.g. '--sac.her' (checked before runs start)",
     )
     bench.add_argument(
         "--task-seed",

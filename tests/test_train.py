@@ -293,19 +293,24 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "tasks,reward,match",
+    "tasks,reward,extra,match",
     [
-        (("metaworld-nope",), "sparse", "unknown task"),
-        ((TASK, "kitchen-microwave"), "dense", "does not offer it"),
+        (("metaworld-nope",), "sparse", (), "unknown task"),
+        ((TASK, "kitchen-microwave"), "dense", (), "does not offer it"),
+        (("metaworld-sweep-into", TASK), "sparse", ("--sac.her",), "drawer-close has none"),
+        ((TASK,), "sparse", ("--sac.no-such-flag", "1"), "bad training arguments"),
+        ((TASK,), "sparse", ("--sac.primitive-explore", "0.3"), "over primitives"),
     ],
 )
-def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, match):
+def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, extra, match):
     from raps.bench import learning
 
     if "kitchen-microwave" in tasks:
         pytest.importorskip("gymnasium_robotics")
     with pytest.raises(ValueError, match=match):
-        learning.run(tasks=tasks, seeds=(0,), minutes=0.02, out=tmp_path / "out", reward=reward)
+        learning.run(
+            tasks=tasks, seeds=(0,), minutes=0.02, out=tmp_path / "out", reward=reward, train_args=extra
+        )
     assert not (tmp_path / "out").exists()
 
 

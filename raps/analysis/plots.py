@@ -34,6 +34,10 @@ def run_label(run: Path) -> str:
                 label += f" x{c['start_fraction']:g}"
         if c.get("sac", {}).get("primitive_explore") and c["algo"] == "sac":
             label += f" explore {c['sac']['primitive_explore']:g}"
+        if c.get("sac", {}).get("her") and c["algo"] == "sac":
+            label += " her"
+        if c.get("task_seed") is not None:
+            label += f" task seed {c['task_seed']}"
         return label
     except (OSError, KeyError, ValueError):
         return Path(run).name

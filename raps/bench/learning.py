@@ -14,7 +14,14 @@ from raps.bench.common import append_report
 
 
 def _command(
-    task: str, control: str, seed: int, minutes: float, run: Path, reward: str, task_seed: int | None
+    task: str,
+    control: str,
+    seed: int,
+    minutes: float,
+    run: Path,
+    reward: str,
+    task_seed: int | None,
+    train_args: tuple[str, ...] = (),
 ) -> list[str]:
     placement = [] if task_seed is None else ["--task-seed", str(task_seed)]
     return [
@@ -52,7 +59,22 @@ def _command(
         "--eval-episodes",
         "1",
         *placement,
+        *train_args,
     ]
+
+
+def _check_job(command: list[str]) -> None:
+    """Parse and validate one job's `raps train` arguments without running it."""
+    import tyro
+
+    from raps.train import TrainConfig, validate
+
+    argv = command[command.index("train") + 1 :]
+    try:
+        cfg = tyro.cli(TrainConfig, args=argv, prog="raps train")
+    except SystemExit:
+        raise ValueError(f"bad training arguments for the benchmark: {' '.join(argv)}") from None
+    validate(cfg)
 
 
 def run(
@@ -64,6 +86,7 @@ def run(
     write: bool = True,
     reward: str = "sparse",
     task_seed: int | None = None,
+    train_args: tuple[str, ...] = (),
 ) -> dict:
     import raps
     from raps.suites import check_reward
@@ -76,6 +99,11 @@ def run(
             raise ValueError(f"unknown task {task!r}; registered tasks: {known}")
         check_reward(task, reward)
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
+    train_args = tuple(train_args)
+    # Extra training flags (e.g. --sac.her) name the runs, so that runs with other flags stay apart.
+    flag_tag = "-".join(a.lstrip("-").replace("=", "") for a in train_args)
+    for task, control, seed in jobs:
+        _check_job(_command(task, control, seed, minutes, out / "check", reward, task_seed, train_args))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     runs = {}
     for i in range(0, len(jobs), parallel):
@@ -83,13 +111,14 @@ def run(
         for task, control, seed in jobs[i : i + parallel]:
             name = f"{task}-{reward}" if reward != "sparse" else task
             name += f"-{control}-s{seed}" + ("" if task_seed is None else f"-t{task_seed}")
+            name += f"-{flag_tag}" if flag_tag else ""
             path = out / name
             runs[(task, control, seed)] = path
             path.parent.mkdir(parents=True, exist_ok=True)
             log = open(out / f"{name}.log", "w")
             procs.append(
                 subprocess.Popen(
-                    _command(task, control, seed, minutes, path, reward, task_seed),
+                    _command(task, control, seed, minutes, path, reward, task_seed, train_args),
                     env=env,
                     stdout=log,
                     stderr=subprocess.STDOUT,
@@ -114,6 +143,7 @@ def run(
             f"{'-' if hit is None else f'{hit:.1f}'} |"
         )
     tag = ("" if reward == "sparse" else f"_{reward}") + ("" if task_seed is None else f"_t{task_seed}")
+    tag += f"_{flag_tag.replace('.', '_').replace('-', '_')}" if flag_tag else ""
     placement = "" if task_seed is None else f", placement of task seed {task_seed}"
     for task in tasks:
         png = plot_runs(
@@ -126,6 +156,7 @@ def run(
         flags = ("" if reward == "sparse" else f" --reward {reward}") + (
             "" if task_seed is None else f" --task-seed {task_seed}"
         )
+        flags += f" --train-args '{' '.join(train_args)}'" if train_args else ""
         append_report(
             f"Learning: SAC primitives vs raw from state, {reward} reward{placement} ({minutes:g} min a run)",
             f"raps bench learning --minutes {minutes:g}{flags}",
