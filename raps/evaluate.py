@@ -1,4 +1,4 @@
-"""`raps eval`: load a run's latest checkpoint and report success, return and primitive usage."""
+"""`raps eval`: load a run's latest checkpoint or best policy; report success, return, primitive usage."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from raps.train import config_from_json, derive, latest_checkpoint
 
@@ -25,6 +26,9 @@ class EvalConfig:
     """robosuite: evaluate on another arm (zero-shot transfer)."""
     seed: int | None = None
     """Task seed for evaluation (default: the training seed)."""
+    checkpoint: Literal["latest", "best"] = "latest"
+    """latest: the last checkpoint; best: the policy of the run's best evaluation (SAC/PPO runs keep it
+    in <run>/best)."""
 
 
 def evaluate_run(ec: EvalConfig) -> dict:
@@ -33,10 +37,21 @@ def evaluate_run(ec: EvalConfig) -> dict:
         raise ValueError(f"{run} is not a run directory (no config.json)")
     if ec.episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {ec.episodes}")
-    ckpt = latest_checkpoint(run)
-    if ckpt is None:
-        raise ValueError(f"{run} has no complete checkpoint yet")
+    if ec.checkpoint not in ("latest", "best"):
+        raise ValueError(f"checkpoint={ec.checkpoint!r} is not allowed; choose 'latest' or 'best'")
     cfg = config_from_json(json.loads((run / "config.json").read_text()))
+    if ec.checkpoint == "best":
+        if cfg.algo == "dreamer":
+            raise ValueError("checkpoint='best' is kept for SAC and PPO runs; Dreamer runs have 'latest'")
+        if not (run / "best" / "model.zip").exists():
+            raise ValueError(f"{run} has no best policy yet (it is saved at the first evaluation)")
+        best = json.loads((run / "best" / "eval.json").read_text())
+        ckpt, ckpt_name, ckpt_step = run / "best", f"best (step {best['step']})", int(best["step"])
+    else:
+        ckpt = latest_checkpoint(run)
+        if ckpt is None:
+            raise ValueError(f"{run} has no complete checkpoint yet")
+        ckpt_name, ckpt_step = ckpt.name, int(ckpt.name.split("_")[1])
     if ec.seed is not None:  # the evaluation's task seed replaces the training's, placement included
         cfg = dataclasses.replace(cfg, seed=ec.seed, task_seed=None)
     cfg = dataclasses.replace(cfg, task=ec.task or cfg.task)
@@ -56,16 +71,17 @@ def evaluate_run(ec: EvalConfig) -> dict:
         if ec.video:
             from raps.agents.sb3_trainer import write_video
 
-            write_video(model, cfg, derived, run, int(ckpt.name.split("_")[1]))
+            write_video(model, cfg, derived, run, ckpt_step)
     stats.update(
-        {"run": str(run), "checkpoint": ckpt.name, "task": cfg.task, "robot": ec.robot, "seed": cfg.seed}
+        {"run": str(run), "checkpoint": ckpt_name, "task": cfg.task, "robot": ec.robot, "seed": cfg.seed}
     )
     # One file per (task, robot, seed): evaluations with different settings never overwrite each other.
     suffix = (f"_{ec.robot}" if ec.robot else "") + (f"_seed{ec.seed}" if ec.seed is not None else "")
+    suffix += "_best" if ec.checkpoint == "best" else ""
     out = run / f"eval_{cfg.task}{suffix}.json"
     out.write_text(json.dumps(stats, indent=2))
     print(
-        f"{cfg.task} ({ckpt.name}, {ec.episodes} episodes): success {stats['success']:.2f}, "
+        f"{cfg.task} ({ckpt_name}, {ec.episodes} episodes): success {stats['success']:.2f}, "
         f"return {stats['return_mean']:.2f} +- {stats['return_std']:.2f}, "
         f"unique primitives/episode {stats['unique_per_episode']:.2f}"
     )

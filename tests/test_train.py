@@ -136,6 +136,30 @@ def test_eval_reports_usage(tmp_path, capsys):
     assert json.loads((run / f"eval_{TASK}.json").read_text()) == out
 
 
+def test_best_policy_is_kept_and_evaluated(tmp_path, capsys):
+    run = train(tiny(tmp_path / "b", "sac", "primitives", total=60))
+    scored = [r for r in rows(run) if r["eval_success"] != ""]
+    best_row = max(scored, key=lambda r: (float(r["eval_success"]), float(r["eval_return"])))
+    best = json.loads((run / "best" / "eval.json").read_text())
+    assert (best["success"], best["return_mean"]) == (
+        float(best_row["eval_success"]),
+        float(best_row["eval_return"]),
+    )
+    # The first evaluation with the best score (a later tie does not replace it).
+    assert best["step"] == int(best_row["env_steps"])
+    assert main(["eval", "--run", str(run), "--episodes", "1", "--checkpoint", "best"]) == 0
+    out = json.loads((run / f"eval_{TASK}_best.json").read_text())
+    assert out["checkpoint"] == f"best (step {best['step']})"
+    # The policy in best/ is the one that scored: evaluating it again (deterministic env) gives that return.
+    assert out["return_mean"] == pytest.approx(best["return_mean"])
+
+
+def test_best_policy_errors(tmp_path, capsys):
+    run = train(tiny(tmp_path / "d", "dreamer", "primitives", total=20))
+    assert main(["eval", "--run", str(run), "--checkpoint", "best"]) == 2
+    assert "kept for SAC and PPO runs" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "argv,match",
     [

@@ -115,6 +115,8 @@ class RunCallback(BaseCallback):
         self.wall_offset = c.get("wall_time", 0.0)
         self.last_eval = c.get("last_eval", {"return_mean": "", "success": ""})
         self.episodes = c.get("episodes", 0)
+        #: The best evaluation so far (success, then return), whose policy is in <run>/best.
+        self.best = c.get("best")
         self.window: list[tuple[float, bool]] = []
         self._ep_return = np.zeros(derived.n_envs)
         self._ep_success = np.zeros(derived.n_envs, dtype=bool)
@@ -193,11 +195,26 @@ class RunCallback(BaseCallback):
         if final or step % self._round(self.cfg.eval_every) == 0:
             self.last_eval = evaluate(self.model, self.eval_venv, self.cfg.eval_episodes)
             evaluated = True
+            self.keep_if_best(step)
         if final or step % self._round(self.cfg.log_every) == 0 or evaluated:
             self.write_row(step, evaluated)
         if final or step % self._round(self.cfg.checkpoint_every) == 0:
             self.checkpoint(step)
         self.done_step = step
+
+    def keep_if_best(self, step: int) -> None:
+        """Save the policy to <run>/best when this evaluation beats every earlier one (higher success;
+        at equal success, higher return): training can lose a policy it had found."""
+        ev = self.last_eval
+        score = (float(ev["success"]), float(ev["return_mean"]))
+        if self.best is not None and score <= (self.best["success"], self.best["return_mean"]):
+            return
+        best = self.run / "best"
+        best.mkdir(exist_ok=True)
+        self.model.save(best / "model.tmp.zip")
+        (best / "model.tmp.zip").replace(best / "model.zip")  # never a half-written best policy
+        self.best = {"step": step, "success": score[0], "return_mean": score[1], "wall_time": self.elapsed()}
+        (best / "eval.json").write_text(json.dumps(self.best, indent=2))
 
     def write_row(self, step: int, evaluated: bool) -> None:
         train_ret = float(np.mean([r for r, _ in self.window])) if self.window else ""
@@ -237,6 +254,7 @@ class RunCallback(BaseCallback):
             "wall_time": self.elapsed(),
             "last_eval": self.last_eval,
             "episodes": self.episodes,
+            "best": self.best,
         }
 
     def checkpoint(self, step: int) -> None:
