@@ -175,13 +175,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["sparse", "dense", "progress"],
         help=(
             "learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped "
-            "reward; progress: success plus distance shaping, Meta-World)"
+            "reward; progress: success plus distance shaping, Meta-World sweep-into and hand-insert)"
         ),
     )
     bench.add_argument(
         "--train-args",
         default="",
-        help="learning: extra `raps train` flags for every run, e.g. '--sac.her' (checked before runs start)",
+        help="learning: extra `raps train` flags for every run, e.g. --train-args='--sac.her'",
     )
     bench.add_argument(
         "--task-seed",

@@ -43,7 +43,7 @@ def evaluate_run(ec: EvalConfig) -> dict:
     if ec.checkpoint == "best":
         if cfg.algo == "dreamer":
             raise ValueError("checkpoint='best' is kept for SAC and PPO runs; Dreamer runs have 'latest'")
-        if not (run / "best" / "model.zip").exists():
+        if not ((run / "best" / "model.zip").exists() and (run / "best" / "eval.json").exists()):
             raise ValueError(f"{run} has no best policy yet (it is saved at the first evaluation)")
         best = json.loads((run / "best" / "eval.json").read_text())
         ckpt, ckpt_name, ckpt_step = run / "best", f"best (step {best['step']})", int(best["step"])
@@ -73,7 +73,14 @@ def evaluate_run(ec: EvalConfig) -> dict:
 
             write_video(model, cfg, derived, run, ckpt_step)
     stats.update(
-        {"run": str(run), "checkpoint": ckpt_name, "task": cfg.task, "robot": ec.robot, "seed": cfg.seed}
+        {
+            "run": str(run),
+            "checkpoint": ckpt_name,
+            "task": cfg.task,
+            "robot": ec.robot,
+            "seed": cfg.seed,
+            "task_seed": cfg.task_seed,
+        }
     )
     # One file per (task, robot, seed): evaluations with different settings never overwrite each other.
     suffix = (f"_{ec.robot}" if ec.robot else "") + (f"_seed{ec.seed}" if ec.seed is not None else "")

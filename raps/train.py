@@ -48,7 +48,8 @@ class TrainConfig:
     obs: Literal["pixels", "state"] = "state"
     reward: Literal["sparse", "dense", "progress"] = "sparse"
     """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite);
-    progress: success plus potential-based shaping on hand-object and object-goal distance (Meta-World)."""
+    progress: success plus potential-based shaping on hand-object and object-goal distance (Meta-World
+    sweep-into, hand-insert)."""
     start_noise: float = 0.0
     """Exploring starts (SAC/PPO, beyond the paper): every training episode starts with the hand moved by
     a uniform random offset of up to this many m per axis (reset option start_offset); evaluation
@@ -65,7 +66,7 @@ class TrainConfig:
     several seeds on one placement, as the paper did (the original code builds every Meta-World task
     with seed 42)."""
     run_dir: Path | None = None
-    """Default: runs/<task>-<algo>-<control>-<obs>-s<seed>."""
+    """Default: runs/<task>-<algo>-<control>-<obs>-s<seed>[-t<task_seed>]."""
     resume: bool = False
     force: bool = False
     device: Literal["auto", "cpu", "cuda"] = "auto"
@@ -157,11 +158,19 @@ def _validate_her(cfg: TrainConfig) -> None:
             f"sac.her_strategy={sac.her_strategy!r} is not allowed; choose one of {list(GOAL_STRATEGIES)}"
         )
     from raps.suites import make_task
+    from raps.suites.metaworld import MetaworldTask
 
     if make_task(cfg.task).goal_condition() is None:
+        known = [f"metaworld-{n}" for n in MetaworldTask.goal_tasks()]
         raise ValueError(
             f"sac.her needs a task whose success is an object-goal distance; {cfg.task} has none "
-            "(Meta-World: sweep-into, hand-insert)"
+            f"(tasks with one: {known})"
+        )
+    horizon = derive(cfg).horizon
+    if sac.learning_starts < horizon:
+        raise ValueError(
+            f"sac.her samples whole episodes: sac.learning_starts ({sac.learning_starts}) must be at least "
+            f"the episode length ({horizon})"
         )
 
 
@@ -302,7 +311,8 @@ class RandomStart(gym.Wrapper):
 
 def default_run_dir(cfg: TrainConfig) -> Path:
     on = f"-{cfg.robot}" if cfg.robot else ""
-    return Path("runs") / f"{cfg.task}{on}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}"
+    placement = "" if cfg.task_seed is None else f"-t{cfg.task_seed}"
+    return Path("runs") / f"{cfg.task}{on}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}{placement}"
 
 
 def prepare_run_dir(cfg: TrainConfig) -> Path:

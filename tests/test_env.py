@@ -231,14 +231,19 @@ def test_progress_reward_is_success_plus_the_change_of_the_potential(control):
         actions = solutions()["metaworld-sweep-into"](env.unwrapped)  # reads the state as it goes
     else:
         actions = [np.array([-0.5, 0.0, -1.0, -1.0])] * 3 + [np.array([0.0, 1.0, 0.0, -1.0])] * 3
-    before, total = task.potential(), 0.0
+
+    def distances():  # hand (tool centre) to puck plus puck to goal, read from the simulator directly
+        mw = task.env
+        puck = mw.data.body("obj").xpos.copy()
+        return np.linalg.norm(mw.tcp_center - puck) + np.linalg.norm(puck - mw._target_pos)
+
+    at_reset = distances()
+    before = -1.0
     for action in actions:
         _, reward, _, _, info = env.step(action)
-        after = task.potential()
-        assert reward == pytest.approx(float(info["success"]) + after - before, abs=1e-9)
-        total, before = total + reward - float(info["success"]), after
-    # The shaping telescopes: an episode's shaping is the potential's change from the reset.
-    assert total == pytest.approx(task.potential() + 1.0, abs=1e-9)
+        after = -distances() / at_reset
+        assert reward == pytest.approx(float(info["success"]) + after - before, abs=1e-6)
+        before = after
     if control == "primitives":
         assert info["success"] and task.potential() > -0.4  # puck in the hole, the hand near it
 
@@ -263,3 +268,6 @@ def test_reward_option_errors():
         raps.make("kitchen-microwave", obs="state", reward="dense")
     with pytest.raises(ValueError, match="reward='progress' is not offered.*'sparse'"):
         raps.make("kitchen-microwave", obs="state", reward="progress")
+    # Distance shaping only where success is an object-goal distance.
+    with pytest.raises(ValueError, match="reward='progress' is not offered.*'dense'"):
+        raps.make("metaworld-drawer-close", obs="state", reward="progress")

@@ -60,6 +60,19 @@ def test_goal_observation_splits_the_state_and_relabels_rewards():
     np.testing.assert_array_equal(env.compute_reward(achieved, np.stack([goal] * 3), {}), [1.0, 0.0, 1.0])
 
 
+def test_goal_observation_rewards_the_end_state_as_relabeled_goals_are():
+    from raps.scripted import solutions
+
+    env = GoalObservation(raps.make(HER_TASK, obs="state", seed=1))
+    obs, _ = env.reset()
+    rewards = []
+    for action in solutions()[HER_TASK](env.unwrapped):
+        obs, reward, _, _, _ = env.step(action)
+        assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], {})
+        rewards.append(reward)
+    assert rewards[-1] == 1.0 and rewards[0] == 0.0
+
+
 def test_goal_observation_needs_a_goal_task():
     with pytest.raises(ValueError, match="object-goal distance"):
         GoalObservation(raps.make("metaworld-drawer-close", obs="state", seed=0))
@@ -122,6 +135,7 @@ def test_her_trains_and_resumes_exactly(tmp_path, control):
         ({"algo": "ppo"}, "SAC replay buffer"),
         ({"sac_demos": 2}, "do not combine"),
         ({"sac_her_strategy": "past"}, "her_strategy='past' is not allowed"),
+        ({"sac_learning_starts": 3}, r"learning_starts \(3\) must be at least the episode length \(5\)"),
     ],
 )
 def test_bad_her_configs(tmp_path, change, match):

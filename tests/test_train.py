@@ -136,22 +136,40 @@ def test_eval_reports_usage(tmp_path, capsys):
     assert json.loads((run / f"eval_{TASK}.json").read_text()) == out
 
 
+SWEEP = "metaworld-sweep-into"
+
+
 def test_best_policy_is_kept_and_evaluated(tmp_path, capsys):
-    run = train(tiny(tmp_path / "b", "sac", "primitives", total=60))
+    # The dense reward makes evaluations differ in return, so "best" is a real choice among them.
+    run = train(tiny(tmp_path / "b", "sac", "primitives", total=80, reward="dense", task=SWEEP))
     scored = [r for r in rows(run) if r["eval_success"] != ""]
+    assert len({r["eval_return"] for r in scored}) > 1
     best_row = max(scored, key=lambda r: (float(r["eval_success"]), float(r["eval_return"])))
     best = json.loads((run / "best" / "eval.json").read_text())
     assert (best["success"], best["return_mean"]) == (
         float(best_row["eval_success"]),
         float(best_row["eval_return"]),
     )
-    # The first evaluation with the best score (a later tie does not replace it).
-    assert best["step"] == int(best_row["env_steps"])
+    assert best["step"] == int(best_row["env_steps"])  # the first evaluation with that score
+    assert not (run / "best.tmp").exists() and not (run / "best.old").exists()
     assert main(["eval", "--run", str(run), "--episodes", "1", "--checkpoint", "best"]) == 0
-    out = json.loads((run / f"eval_{TASK}_best.json").read_text())
+    out = json.loads((run / f"eval_{SWEEP}_best.json").read_text())
     assert out["checkpoint"] == f"best (step {best['step']})"
-    # The policy in best/ is the one that scored: evaluating it again (deterministic env) gives that return.
+    # The policy in best/ is the one that scored: evaluating it again (deterministic env) gives that return,
+    # which the latest policy does not (its return differs).
     assert out["return_mean"] == pytest.approx(best["return_mean"])
+    if float(scored[-1]["eval_return"]) != best["return_mean"]:
+        assert main(["eval", "--run", str(run), "--episodes", "1"]) == 0
+        latest = json.loads((run / f"eval_{SWEEP}.json").read_text())
+        assert latest["return_mean"] != pytest.approx(best["return_mean"])
+
+    # Resume: the interrupted run ends with the same best policy as the uninterrupted one.
+    train(tiny(tmp_path / "p", "sac", "primitives", total=40, reward="dense", task=SWEEP))
+    part = train(tiny(tmp_path / "p", "sac", "primitives", total=80, reward="dense", task=SWEEP, resume=True))
+    resumed = json.loads((part / "best" / "eval.json").read_text())
+    assert {k: v for k, v in resumed.items() if k != "wall_time"} == {
+        k: v for k, v in best.items() if k != "wall_time"
+    }
 
 
 def test_best_policy_errors(tmp_path, capsys):
@@ -324,6 +342,8 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
         (("metaworld-sweep-into", TASK), "sparse", ("--sac.her",), "drawer-close has none"),
         ((TASK,), "sparse", ("--sac.no-such-flag", "1"), "bad training arguments"),
         ((TASK,), "sparse", ("--sac.primitive-explore", "0.3"), "over primitives"),
+        ((TASK,), "sparse", ("--reward", "dense"), "may not set --reward"),
+        ((TASK,), "sparse", ("--run_dir=/tmp/x",), "may not set --run-dir"),
     ],
 )
 def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, extra, match):
@@ -470,6 +490,27 @@ def test_exploring_starts_move_training_resets_only(tmp_path):
     assert np.all(np.abs(train_hands - eval_hands[0]).max(axis=1) > 0.005)
     assert len({tuple(h.round(4)) for h in train_hands}) == 4
     assert np.all(np.abs(train_hands - eval_hands[0]) < 0.2 + 1e-3)
+
+
+def test_exploring_starts_with_every_start_moved_keep_their_stream():
+    """start_fraction = 1 draws no coin: the offsets are those runs made before start_fraction existed."""
+    import gymnasium as gym
+
+    import raps
+    from raps.train import RandomStart
+
+    offsets = []
+
+    class Recorder(gym.Wrapper):
+        def reset(self, **kwargs):
+            offsets.append(kwargs["options"]["start_offset"])
+            return self.env.reset(**kwargs)
+
+    env = RandomStart(Recorder(raps.make(TASK, obs="state", seed=0)), 0.2, [0, 11, 0])
+    for _ in range(3):
+        env.reset()
+    expected = np.random.default_rng([0, 11, 0]).uniform(-0.2, 0.2, (3, 3))
+    np.testing.assert_array_equal(np.array(offsets), expected)
 
 
 def test_exploring_starts_fraction_mixes_in_the_reset_pose(tmp_path):

@@ -17,7 +17,8 @@ GOAL_STRATEGIES = ("future", "final", "episode")
 
 class GoalObservation(gym.Wrapper):
     """A state-observation RapsEnv as a goal-conditioned env: observation = the state without the goal,
-    achieved_goal = the object's position, desired_goal = the goal's."""
+    achieved_goal = the object's position, desired_goal = the goal's; reward = `compute_reward` of the
+    state a step ends in, so that real and relabeled goals are rewarded alike."""
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
@@ -58,8 +59,12 @@ class GoalObservation(gym.Wrapper):
         return self._split(state), info
 
     def step(self, action):
-        state, reward, terminated, truncated, info = self.env.step(action)
-        return self._split(state), reward, terminated, truncated, info
+        state, _, terminated, truncated, info = self.env.step(action)
+        obs = self._split(state)
+        # The reward of the state the step ended in, by the same test that rewards relabeled goals (the
+        # env's own sparse reward also counts a success passed through during a primitive).
+        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        return obs, reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
         """The sparse reward (1 on success) of achieved / desired goal batches, as HER relabels them."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import shutil
 import time
 from collections import Counter
 from pathlib import Path
@@ -115,8 +116,10 @@ class RunCallback(BaseCallback):
         self.wall_offset = c.get("wall_time", 0.0)
         self.last_eval = c.get("last_eval", {"return_mean": "", "success": ""})
         self.episodes = c.get("episodes", 0)
-        #: The best evaluation so far (success, then return), whose policy is in <run>/best.
-        self.best = c.get("best")
+        #: The best evaluation so far (success, then return), whose policy is in <run>/best. On resume the
+        #: saved one counts, even if it came after the checkpoint: it is the best policy this run had.
+        saved = run / "best" / "eval.json"
+        self.best = json.loads(saved.read_text()) if saved.exists() else c.get("best")
         self.window: list[tuple[float, bool]] = []
         self._ep_return = np.zeros(derived.n_envs)
         self._ep_success = np.zeros(derived.n_envs, dtype=bool)
@@ -209,12 +212,17 @@ class RunCallback(BaseCallback):
         score = (float(ev["success"]), float(ev["return_mean"]))
         if self.best is not None and score <= (self.best["success"], self.best["return_mean"]):
             return
-        best = self.run / "best"
-        best.mkdir(exist_ok=True)
-        self.model.save(best / "model.tmp.zip")
-        (best / "model.tmp.zip").replace(best / "model.zip")  # never a half-written best policy
         self.best = {"step": step, "success": score[0], "return_mean": score[1], "wall_time": self.elapsed()}
-        (best / "eval.json").write_text(json.dumps(self.best, indent=2))
+        # Written aside and swapped in whole: <run>/best never holds a policy with another's scores.
+        best, fresh, old = self.run / "best", self.run / "best.tmp", self.run / "best.old"
+        shutil.rmtree(fresh, ignore_errors=True)
+        fresh.mkdir()
+        self.model.save(fresh / "model.zip")
+        (fresh / "eval.json").write_text(json.dumps(self.best, indent=2))
+        if best.exists():
+            best.rename(old)
+        fresh.rename(best)
+        shutil.rmtree(old, ignore_errors=True)
 
     def write_row(self, step: int, evaluated: bool) -> None:
         train_ret = float(np.mean([r for r, _ in self.window])) if self.window else ""

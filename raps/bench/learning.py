@@ -5,6 +5,7 @@ curves (success vs wall-clock / env steps / updates) as PNGs and a table in docs
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -63,6 +64,23 @@ def _command(
     ]
 
 
+#: Flags the benchmark sets itself: `--train-args` may not change them (names and reports would lie).
+_OWN_FLAGS = (
+    "--task", "--algo", "--control", "--obs", "--reward", "--seed", "--task-seed", "--total-steps",
+    "--max-minutes", "--run-dir", "--force", "--resume",
+)  # fmt: skip
+
+
+def _check_train_args(train_args: tuple[str, ...]) -> None:
+    for arg in train_args:
+        flag = arg.split("=")[0].replace("_", "-")
+        if flag in _OWN_FLAGS:
+            raise ValueError(
+                f"--train-args may not set {flag}: the benchmark sets it (use its own options); "
+                f"flags it sets: {list(_OWN_FLAGS)}"
+            )
+
+
 def _check_job(command: list[str]) -> None:
     """Parse and validate one job's `raps train` arguments without running it."""
     import tyro
@@ -100,8 +118,9 @@ def run(
         check_reward(task, reward)
     jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
     train_args = tuple(train_args)
+    _check_train_args(train_args)
     # Extra training flags (e.g. --sac.her) name the runs, so that runs with other flags stay apart.
-    flag_tag = "-".join(a.lstrip("-").replace("=", "") for a in train_args)
+    flag_tag = re.sub(r"[^A-Za-z0-9.]+", "-", " ".join(train_args)).strip("-")
     for task, control, seed in jobs:
         _check_job(_command(task, control, seed, minutes, out / "check", reward, task_seed, train_args))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -156,7 +175,7 @@ def run(
         flags = ("" if reward == "sparse" else f" --reward {reward}") + (
             "" if task_seed is None else f" --task-seed {task_seed}"
         )
-        flags += f" --train-args '{' '.join(train_args)}'" if train_args else ""
+        flags += f" --train-args='{' '.join(train_args)}'" if train_args else ""
         append_report(
             f"Learning: SAC primitives vs raw from state, {reward} reward{placement} ({minutes:g} min a run)",
             f"raps bench learning --minutes {minutes:g}{flags}",

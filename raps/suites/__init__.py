@@ -65,8 +65,8 @@ def split_task_id(task_id: str) -> tuple[str, str]:
 
 def task_rewards(task_id: str) -> tuple[str, ...]:
     """Reward modes a task offers (its suite's `Task.rewards`), without building it."""
-    prefix, _ = split_task_id(task_id)
-    return getattr(SUITES[prefix].load(), SUITES[prefix].task_class).rewards
+    prefix, name = split_task_id(task_id)
+    return getattr(SUITES[prefix].load(), SUITES[prefix].task_class).rewards_for(name)
 
 
 def check_reward(task_id: str, reward: str) -> None:

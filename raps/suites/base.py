@@ -110,6 +110,11 @@ class Task:
     #: "progress" where the task implements `potential`.
     rewards: tuple[str, ...] = ("sparse",)
 
+    @classmethod
+    def rewards_for(cls, name: str) -> tuple[str, ...]:
+        """The reward modes task `name` of this suite offers (without building it)."""
+        return cls.rewards
+
     def seed(self, seed: int) -> None:
         """Re-seed the task's own generator (suites with randomized initial states); called by
         `RapsEnv.reset(seed=...)` before `reset()`. Fixed-goal suites ignore it."""
@@ -141,8 +146,9 @@ class Task:
     def potential(self) -> float:
         """Shaping potential of the current state for reward="progress" (<= 0, 0 at the goal): minus the
         hand-object plus object-goal distance, in units of that sum at the task's reset. The env adds its
-        change over a step to the success reward, which leaves the optimal policies of the sparse task
-        unchanged (potential-based shaping, Ng, Harada and Russell 1999)."""
+        change over a step to the success reward (potential-based shaping, Ng, Harada and Russell 1999;
+        it keeps the optimal policies of undiscounted returns; under a discount it also pays for being
+        near the goal sooner)."""
         raise NotImplementedError
 
     def goal_condition(self) -> GoalCondition | None:

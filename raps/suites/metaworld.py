@@ -75,6 +75,7 @@ def sawyer_arm_config(env) -> MocapArmConfig:
 
 #: Tasks whose Meta-World success is "object within r of the goal" (read from each task's
 #: `evaluate_state`): compared coordinates and r. The object is state[4:7], the goal state[36:39].
+#: These tasks also offer reward="progress" (its distances mean something only where success does).
 _GOAL_SUCCESS = {
     "sweep-into": ((0, 1), 0.05),  # the target takes the object's own height: an xy distance
     "hand-insert": ((0, 1, 2), 0.05),
@@ -85,11 +86,16 @@ class MetaworldTask(Task):
     defaults = DEFAULTS
     rewards = ("sparse", "dense", "progress")
 
+    @classmethod
+    def rewards_for(cls, name: str) -> tuple[str, ...]:
+        return cls.rewards if name in _GOAL_SUCCESS else ("sparse", "dense")
+
     def __init__(self, name: str, seed: int = 0):
         classes = _env_classes()
         if name not in classes:
             raise ValueError(f"unknown Meta-World task {name!r}; known: {sorted(classes)}")
         self.name = name
+        self.rewards = self.rewards_for(name)
         cls = classes[name]
         self.env = cls()
         self.env.set_task(_single_task(self.env, cls, f"{name}-v3", seed))
@@ -159,6 +165,11 @@ class MetaworldTask(Task):
         # Positions of the state the step ended in (after `mj_step` they are one integration behind).
         mujoco.mj_forward(self.model, self.data)
         return -self._distances() / self._potential_scale
+
+    @staticmethod
+    def goal_tasks() -> list[str]:
+        """Tasks with a goal condition (HER) and the progress reward."""
+        return sorted(_GOAL_SUCCESS)
 
     def goal_condition(self) -> GoalCondition | None:
         if self.name not in _GOAL_SUCCESS:
