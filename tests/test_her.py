@@ -79,27 +79,10 @@ def test_goal_observation_needs_a_goal_task():
 
 
 def her_config(run_dir, total, **kw) -> TrainConfig:
-    from raps.agents.sb3 import SACConfig
+    from test_train import tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
 
-    return TrainConfig(
-        task=HER_TASK,
-        algo="sac",
-        control=kw.pop("control", "primitives"),
-        obs="state",
-        total_steps=total,
-        seed=0,
-        run_dir=run_dir,
-        device="cpu",
-        horizon=5,
-        log_every=10,
-        eval_every=20,
-        eval_episodes=1,
-        checkpoint_every=20,
-        progress=False,
-        video=False,
-        sac=SACConfig(learning_starts=10, batch_size=16, buffer_size=1000, net_arch=(32, 32), her=True),
-        **kw,
-    )
+    base = tiny(run_dir, "sac", kw.pop("control", "primitives"), total=total, task=HER_TASK, horizon=5, **kw)
+    return dataclasses.replace(base, sac=dataclasses.replace(base.sac, her=True))
 
 
 @pytest.mark.parametrize("control", ["primitives", "raw"])
