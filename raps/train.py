@@ -198,6 +198,28 @@ def _validate_exploration(cfg: TrainConfig) -> None:
             f"sac.primitive_explore applies to SAC over primitives, not algo={cfg.algo!r} "
             f"control={cfg.control!r}"
         )
+    _validate_self_imitation(cfg)
+
+
+def _validate_self_imitation(cfg: TrainConfig) -> None:
+    sac = cfg.sac
+    weight = sac.self_imitation
+    if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not weight >= 0.0:
+        raise ValueError(f"sac.self_imitation must be a weight >= 0, got {weight!r}")
+    capacity = sac.self_imitation_capacity
+    if not isinstance(capacity, int) or isinstance(capacity, bool) or capacity < 1:
+        raise ValueError(f"sac.self_imitation_capacity must be a positive integer, got {capacity!r}")
+    if not weight:
+        return
+    if cfg.algo != "sac":
+        raise ValueError(f"sac.self_imitation is part of SAC's update, not algo={cfg.algo!r}")
+    if cfg.obs != "state":
+        raise ValueError(
+            f"sac.self_imitation keeps the observations of successful episodes: state only, got "
+            f"obs={cfg.obs!r}"
+        )
+    if sac.her:
+        raise ValueError("sac.self_imitation and sac.her do not combine (HER's observations are dicts)")
 
 
 def _validate_demos(cfg: TrainConfig, tasks: list[str]) -> None:

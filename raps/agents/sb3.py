@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import gymnasium as gym
+import numpy as np
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -63,6 +64,18 @@ class SACConfig:
     policy's choice (its arguments stay the policy's sample), as the paper's Dreamer explores (0.3 there;
     0 here by default, as in the paper's SAC). Keeps trying other primitives once the policy's choice has
     become nearly deterministic. Over primitives only."""
+    self_imitation: float = 0.0
+    """Weight of self-imitation (beyond the paper; 0: off): after each SAC update, one more actor step
+    pulls the actor's deterministic action towards the actions of the agent's own successful training
+    episodes (up to their first success), by squared error on the primitive scores and the chosen
+    primitive's arguments, scaled by the batch's mean |Q| so that the weight does not depend on the
+    reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
+    training episodes, and then drifts off them; this keeps what worked. State observations only."""
+    self_imitation_filter: bool = True
+    """Imitate a stored action only where the critic values it above the actor's own action (the Q
+    filter of Nair et al., 2018), so that imitation stops where the policy has found better."""
+    self_imitation_capacity: int = 5000
+    """Transitions of successful episodes kept for self-imitation (first in, first out)."""
 
 
 @dataclass
@@ -113,11 +126,117 @@ def policy_kwargs(obs: str, net_arch: tuple[int, ...], shared_encoder: bool) -> 
 
 
 class PrimitiveSAC(SAC):
-    """SB3's SAC plus primitive exploration (`SACConfig.primitive_explore`); with it at 0, SAC itself."""
+    """SB3's SAC plus primitive exploration (`SACConfig.primitive_explore`) and self-imitation of its
+    own successful episodes (`SACConfig.self_imitation`); with both at 0, SAC itself."""
 
+    # Set from the config on every start (SB3 saves instance state, not these class attributes).
     primitive_explore: float = 0.0
     #: Leading action entries that score the primitives (0: raw actions, no primitive exploration).
     n_primitives: int = 0
+    #: Action entries of each primitive's arguments, in primitive order (empty for raw actions).
+    arg_slices: tuple[slice, ...] = ()
+    self_imitation: float = 0.0
+    self_imitation_filter: bool = True
+
+    def __init__(self, *args, self_imitation_capacity: int = 5000, **kwargs):
+        # Instance state, saved with the model: on load SB3 restores it over these initial values.
+        self.successes = SuccessStore(self_imitation_capacity, seed=kwargs.get("seed") or 0)
+        super().__init__(*args, **kwargs)
+
+    def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos) -> None:
+        if self.self_imitation > 0:
+            self.successes.record(self._last_obs, buffer_action, dones, infos, self.relevant_dims)
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    def relevant_dims(self, action: np.ndarray) -> np.ndarray:
+        """Mask of the entries of a flat action that decide what it does: over primitives the scores
+        and the arguments of the primitive they choose, over raw actions everything."""
+        if not self.n_primitives:
+            return np.ones(action.shape, dtype=bool)
+        mask = np.zeros(action.shape, dtype=bool)
+        mask[: self.n_primitives] = True
+        mask[self.arg_slices[int(np.argmax(action[: self.n_primitives]))]] = True
+        return mask
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        super().train(gradient_steps, batch_size)
+        if self.self_imitation > 0 and len(self.successes):
+            for _ in range(gradient_steps):
+                self._imitate_successes(batch_size)
+
+    def _imitate_successes(self, batch_size: int) -> None:
+        obs, actions, mask = (
+            torch.as_tensor(a, device=self.device) for a in self.successes.sample(batch_size)
+        )
+        mean, _, _ = self.actor.get_action_dist_params(obs)
+        policy_action = torch.tanh(mean)
+        with torch.no_grad():
+            q_policy = torch.min(torch.cat(self.critic(obs, policy_action), dim=1), dim=1).values
+            keep = torch.ones_like(q_policy)
+            if self.self_imitation_filter:
+                q_stored = torch.min(torch.cat(self.critic(obs, actions), dim=1), dim=1).values
+                keep = (q_stored > q_policy).float()
+            scale = q_policy.abs().mean().clamp(min=1e-3)
+        error = (((policy_action - actions) ** 2) * mask).sum(-1) / mask.sum(-1)
+        loss = self.self_imitation * scale * (keep * error).mean()
+        self.actor.optimizer.zero_grad()
+        loss.backward()
+        self.actor.optimizer.step()
+        self.logger.record("train/self_imitation_loss", float(loss.item()))
+        self.logger.record("train/self_imitation_kept", float(keep.mean().item()))
+        self.logger.record("train/self_imitation_transitions", len(self.successes))
+
+
+class SuccessStore:
+    """The transitions of successful training episodes, up to each one's first success: a ring of
+    `capacity` (observation, action, relevant-entry mask) triples. It samples with its own generator,
+    which is saved with the model, so a resumed run draws the same batches."""
+
+    def __init__(self, capacity: int, seed: int = 0):
+        if capacity < 1:
+            raise ValueError(f"self_imitation_capacity must be a positive integer, got {capacity!r}")
+        self.capacity = capacity
+        self.rng = np.random.default_rng([seed, 23])
+        self.obs = self.actions = self.masks = None
+        self.size = self.next = 0
+        self.episodes = 0
+        self._pending: dict[int, list] = {}  # env index -> this episode's (obs, action, mask) so far
+        self._succeeded: set[int] = set()  # envs whose current episode has succeeded
+
+    def __len__(self) -> int:
+        return self.size
+
+    def record(self, obs, actions, dones, infos, relevant_dims) -> None:
+        """One vector-env step: `obs` the observations the `actions` were taken in."""
+        if isinstance(obs, dict):
+            raise ValueError("self-imitation takes flat state observations, not dict observations")
+        for i in range(len(dones)):
+            if i not in self._succeeded:
+                self._pending.setdefault(i, []).append(
+                    (np.array(obs[i]), np.array(actions[i]), relevant_dims(actions[i]))
+                )
+                if infos[i].get("success"):
+                    self._succeeded.add(i)
+            if dones[i]:
+                if i in self._succeeded:
+                    self._add(self._pending.get(i, []))
+                    self.episodes += 1
+                self._pending.pop(i, None)
+                self._succeeded.discard(i)
+
+    def _add(self, transitions: list) -> None:
+        for obs, action, mask in transitions:
+            if self.obs is None:
+                self.obs = np.zeros((self.capacity, *obs.shape), dtype=np.float32)
+                self.actions = np.zeros((self.capacity, *action.shape), dtype=np.float32)
+                self.masks = np.zeros((self.capacity, *action.shape), dtype=np.float32)
+            self.obs[self.next], self.actions[self.next], self.masks[self.next] = obs, action, mask
+            self.next = (self.next + 1) % self.capacity
+            self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        idx = self.rng.integers(0, self.size, size=batch_size)
+        return self.obs[idx], self.actions[idx], self.masks[idx]
 
     def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
         action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
@@ -160,6 +279,7 @@ def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str
         target_update_interval=cfg.target_update_interval,
         ent_coef=cfg.ent_coef,
         policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+        self_imitation_capacity=cfg.self_imitation_capacity,
         optimize_memory_usage=False,
         seed=seed,
         device=device,

@@ -316,6 +316,10 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         # Set from the config on every start (also on resume: SB3 does not save class attributes).
         model.primitive_explore = cfg.sac.primitive_explore
         model.n_primitives = len(_base_env(venv).primitives)
+        codec = _base_env(venv).codec
+        model.arg_slices = tuple(codec.arg_slices) if codec is not None else ()
+        model.self_imitation = cfg.sac.self_imitation
+        model.self_imitation_filter = cfg.sac.self_imitation_filter
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
     if cfg.algo == "sac" and cfg.sac.demos and ckpt is None:
@@ -363,6 +367,8 @@ def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> tuple[dict,
             # On the episode's last step the VecEnv has already reset: its true last observation is here.
             stored_next = infos[0]["terminal_observation"][None] if dones[0] else next_obs
             model.replay_buffer.add(obs, stored_next, action, reward, dones, infos)
+            if cfg.sac.self_imitation:
+                model.successes.record(obs, action, dones, infos, model.relevant_dims)
             episode_obs.append(obs[0])
             episode_actions.append(action[0])
             obs = next_obs
