@@ -68,8 +68,8 @@ class SACConfig:
     """Weight of self-imitation (beyond the paper; 0: off): after each SAC update, one more actor step
     pulls the actor's deterministic action towards the actions of the agent's own successful training
     episodes (up to their first success), by squared error on the primitive scores and the chosen
-    primitive's arguments, scaled by the batch's mean |Q| so that the weight does not depend on the
-    reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
+    primitive's arguments, scaled by the batch's mean |Q| (at least 1) so that the weight does not
+    depend on the reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
     training episodes, and then drifts off them; this keeps what worked. State observations only."""
     self_imitation_filter: bool = True
     """Imitate a stored action only where the critic values it above the actor's own action (the Q
@@ -176,7 +176,7 @@ class PrimitiveSAC(SAC):
             if self.self_imitation_filter:
                 q_stored = torch.min(torch.cat(self.critic(obs, actions), dim=1), dim=1).values
                 keep = (q_stored > q_policy).float()
-            scale = q_policy.abs().mean().clamp(min=1e-3)
+            scale = q_policy.abs().mean().clamp(min=1.0)
         error = (((policy_action - actions) ** 2) * mask).sum(-1) / mask.sum(-1)
         loss = self.self_imitation * scale * (keep * error).mean()
         self.actor.optimizer.zero_grad()
@@ -218,11 +218,15 @@ class SuccessStore:
                 if infos[i].get("success"):
                     self._succeeded.add(i)
             if dones[i]:
-                if i in self._succeeded:
-                    self._add(self._pending.get(i, []))
-                    self.episodes += 1
-                self._pending.pop(i, None)
-                self._succeeded.discard(i)
+                self.finish(i)
+
+    def finish(self, i: int = 0) -> None:
+        """End env `i`'s episode (done, or cut short by its caller): keep it if it succeeded."""
+        if i in self._succeeded:
+            self._add(self._pending.get(i, []))
+            self.episodes += 1
+        self._pending.pop(i, None)
+        self._succeeded.discard(i)
 
     def _add(self, transitions: list) -> None:
         for obs, action, mask in transitions:

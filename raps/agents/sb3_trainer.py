@@ -377,6 +377,8 @@ def add_demonstrations(model, cfg: TrainConfig, derived: Derived) -> tuple[dict,
             success = success or bool(infos[0]["success"])
             if dones[0]:
                 break
+        if cfg.sac.self_imitation:
+            model.successes.finish(0)  # a script may end before the episode's horizon
         successes += success
         if success:
             seen_obs += episode_obs
