@@ -71,9 +71,10 @@ class SACConfig:
     primitive's arguments, scaled by the batch's mean |Q| (at least 1) so that the weight does not
     depend on the reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
     training episodes, and then drifts off them; this keeps what worked. State observations only."""
-    self_imitation_filter: bool = True
+    self_imitation_filter: bool = False
     """Imitate a stored action only where the critic values it above the actor's own action (the Q
-    filter of Nair et al., 2018), so that imitation stops where the policy has found better."""
+    filter of Nair et al., 2018). Off by default: on sweep-into it kept only 2-30% of the stored actions
+    (the critic overvalues the actor's own) and the policy did not hold the goal (docs/benchmarks.md)."""
     self_imitation_capacity: int = 5000
     """Transitions of successful episodes kept for self-imitation (first in, first out)."""
 
@@ -136,7 +137,7 @@ class PrimitiveSAC(SAC):
     #: Action entries of each primitive's arguments, in primitive order (empty for raw actions).
     arg_slices: tuple[slice, ...] = ()
     self_imitation: float = 0.0
-    self_imitation_filter: bool = True
+    self_imitation_filter: bool = False
 
     def __init__(self, *args, self_imitation_capacity: int = 5000, **kwargs):
         # Instance state, saved with the model: on load SB3 restores it over these initial values.
