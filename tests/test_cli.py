@@ -71,4 +71,9 @@ def test_plot_labels_name_non_paper_settings(tmp_path):
     assert run_label(dense) == "sac primitives s2 dense starts 0.2 explore 0.3"
     her = run("c", start_noise=0.1, start_fraction=0.5, sac={"her": True}, task_seed=42)
     assert run_label(her) == "sac primitives s2 starts 0.1 x0.5 her task seed 42"
+    sil = {"self_imitation": 5.0, "self_imitation_filter": True, "self_imitation_capacity": 500}
+    assert (
+        run_label(run("d", reward="dense", sac=sil))
+        == "sac primitives s2 dense self-imitation 5 filter keep 500"
+    )
     assert run_label(tmp_path / "missing") == "missing"

@@ -36,6 +36,12 @@ def run_label(run: Path) -> str:
             label += f" explore {c['sac']['primitive_explore']:g}"
         if c.get("sac", {}).get("her") and c["algo"] == "sac":
             label += " her"
+        if c.get("sac", {}).get("self_imitation") and c["algo"] == "sac":
+            label += f" self-imitation {c['sac']['self_imitation']:g}"
+            if c["sac"].get("self_imitation_filter"):
+                label += " filter"
+            if c["sac"].get("self_imitation_capacity", 5000) != 5000:
+                label += f" keep {c['sac']['self_imitation_capacity']}"
         if c.get("task_seed") is not None:
             label += f" task seed {c['task_seed']}"
         return label
