@@ -204,8 +204,12 @@ def _validate_exploration(cfg: TrainConfig) -> None:
 def _validate_self_imitation(cfg: TrainConfig) -> None:
     sac = cfg.sac
     weight = sac.self_imitation
-    if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not weight >= 0.0:
-        raise ValueError(f"sac.self_imitation must be a weight >= 0, got {weight!r}")
+    if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not 0.0 <= weight < math.inf:
+        raise ValueError(f"sac.self_imitation must be a finite weight >= 0, got {weight!r}")
+    if not isinstance(sac.self_imitation_filter, bool):
+        raise ValueError(
+            f"sac.self_imitation_filter must be True or False, got {sac.self_imitation_filter!r}"
+        )
     capacity = sac.self_imitation_capacity
     if not isinstance(capacity, int) or isinstance(capacity, bool) or capacity < 1:
         raise ValueError(f"sac.self_imitation_capacity must be a positive integer, got {capacity!r}")

@@ -96,13 +96,16 @@ def _error(model, obs, target, mask):
         return float((((torch.tanh(mean)[0].numpy() - target) ** 2) * mask).sum())
 
 
-def test_imitation_step_moves_the_actor_to_the_stored_action(tmp_path):
-    model, venv, codec = _model(tmp_path, self_imitation=1.0, self_imitation_filter=False, learning_rate=1e-3)
+def test_imitation_loss_moves_the_actor_to_the_stored_action(tmp_path):
+    model, venv, codec = _model(tmp_path, self_imitation=1.0, self_imitation_filter=False)
     obs, target = _fill(model, venv, codec)
     mask = model.relevant_dims(target)
     before = _error(model, obs, target, mask)
+    opt = torch.optim.Adam(model.actor.parameters(), lr=1e-3)
     for _ in range(300):
-        model._imitate_successes(batch_size=8)
+        opt.zero_grad()
+        model.imitation_loss(batch_size=8).backward()
+        opt.step()
     after = _error(model, obs, target, mask)
     assert after < 0.05 * before
     # The actor now picks the stored primitive with (close to) the stored arguments.
@@ -114,19 +117,42 @@ def test_imitation_step_moves_the_actor_to_the_stored_action(tmp_path):
     venv.close()
 
 
+def _grads_after_hook(model):
+    """Actor gradients as SAC's actor loss leaves them (fixed values here), then after the hook."""
+    params = list(model.actor.parameters())
+    for i, p in enumerate(params):
+        p.grad = torch.full_like(p, 0.01 * (i + 1))
+    before = [p.grad.clone() for p in params]
+    model._add_imitation_gradient(model.actor.optimizer, (), {})
+    return before, [p.grad for p in params]
+
+
+def test_imitation_joins_sacs_actor_step(tmp_path):
+    model, venv, codec = _model(tmp_path, self_imitation=1.0)
+    obs, target = _fill(model, venv, codec)
+    before, after = _grads_after_hook(model)
+    # The hook adds the imitation gradient to the one already there...
+    assert not all(torch.equal(a, b) for a, b in zip(before, after))
+    # ...and is the optimizer's own: one actor step applies SAC's gradient plus the imitation term.
+    assert model.actor.optimizer._optimizer_step_pre_hooks
+    # Without successes, or with W = 0, SAC's gradient is left alone.
+    model.self_imitation = 0.0
+    before, after = _grads_after_hook(model)
+    assert all(torch.equal(a, b) for a, b in zip(before, after))
+    venv.close()
+
+
 def test_q_filter_skips_actions_the_critic_does_not_prefer(tmp_path):
     model, venv, codec = _model(tmp_path, self_imitation=1.0, self_imitation_filter=True)
     obs, target = _fill(model, venv, codec)
-    # A critic that values every action alike: no stored action beats the actor's own, nothing is learned.
+    # A critic that values every action alike: no stored action beats the actor's own, nothing is added.
     model.critic = lambda o, a: (torch.ones(len(o), 1), torch.ones(len(o), 1))
-    before = [p.detach().clone() for p in model.actor.parameters()]
-    for _ in range(5):
-        model._imitate_successes(batch_size=8)
-    assert all(torch.equal(a, b) for a, b in zip(before, model.actor.parameters()))
-    # One that prefers the stored action: the actor moves.
+    before, after = _grads_after_hook(model)
+    assert all(torch.equal(a, b) for a, b in zip(before, after))
+    # One that prefers the stored action: its gradient is added.
     model.critic = lambda o, a: (-((a - torch.as_tensor(target)) ** 2).sum(-1, keepdim=True),) * 2
-    model._imitate_successes(batch_size=8)
-    assert not all(torch.equal(a, b) for a, b in zip(before, model.actor.parameters()))
+    before, after = _grads_after_hook(model)
+    assert not all(torch.equal(a, b) for a, b in zip(before, after))
     venv.close()
 
 
@@ -149,8 +175,10 @@ def test_self_imitation_trains_and_resumes_exactly(tmp_path):
     assert strip(rows(full)) == strip(rows(part))
     a = PrimitiveSAC.load(full / "checkpoints" / "step_80" / "model.zip", device="cpu")
     b = PrimitiveSAC.load(part / "checkpoints" / "step_80" / "model.zip", device="cpu")
-    # The store holds the successful training episodes, and was saved and restored with the model.
-    assert a.successes.episodes == 4 and len(a.successes) == len(b.successes)
+    # The store holds the successful training episodes, and was saved and restored with the model
+    # (it already held some at the checkpoint the resumed run started from).
+    half = PrimitiveSAC.load(part / "checkpoints" / "step_40" / "model.zip", device="cpu")
+    assert 0 < len(half.successes) < len(a.successes) == len(b.successes)
     np.testing.assert_array_equal(a.successes.obs, b.successes.obs)
     assert a.successes.rng.bit_generator.state == b.successes.rng.bit_generator.state
     for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
@@ -175,7 +203,9 @@ def test_demonstrations_enter_the_success_store(tmp_path):
 @pytest.mark.parametrize(
     "change,match",
     [
-        ({"self_imitation": -1.0}, "weight >= 0"),
+        ({"self_imitation": -1.0}, "finite weight >= 0"),
+        ({"self_imitation": float("inf")}, "finite weight >= 0"),
+        ({"self_imitation_filter": "yes"}, "True or False"),
         ({"self_imitation_capacity": 0}, "positive integer"),
         ({"self_imitation": 1.0, "her": True}, "do not combine"),
     ],
@@ -187,8 +217,9 @@ def test_bad_self_imitation_configs(tmp_path, change, match):
     assert not (tmp_path / "bad").exists()
 
 
-@pytest.mark.parametrize("algo,obs", [("ppo", "state"), ("sac", "pixels")])
+@pytest.mark.parametrize("algo,obs", [("ppo", "state"), ("dreamer", "state"), ("sac", "pixels")])
 def test_self_imitation_is_sac_from_state(tmp_path, algo, obs):
     base = tiny(tmp_path / "bad", algo, "primitives", obs=obs)
     with pytest.raises(ValueError, match="sac.self_imitation"):
         train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, self_imitation=1.0)))
+    assert not (tmp_path / "bad").exists()

@@ -65,11 +65,11 @@ class SACConfig:
     0 here by default, as in the paper's SAC). Keeps trying other primitives once the policy's choice has
     become nearly deterministic. Over primitives only."""
     self_imitation: float = 0.0
-    """Weight of self-imitation (beyond the paper; 0: off): after each SAC update, one more actor step
-    pulls the actor's deterministic action towards the actions of the agent's own successful training
-    episodes (up to their first success), by squared error on the primitive scores and the chosen
-    primitive's arguments, scaled by the batch's mean |Q| (at least 1) so that the weight does not
-    depend on the reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
+    """Weight of self-imitation (beyond the paper; 0: off): SAC's actor loss gets a term that pulls the
+    actor's deterministic action towards the actions of the agent's own successful training episodes
+    (up to their first success), by squared error on the primitive scores and the chosen primitive's
+    arguments, scaled by the batch's mean |Q| (at least 1) so that the weight does not depend on the
+    reward's scale (as TD3+BC scales its Q term). SAC finds narrow solutions by chance, in a few
     training episodes, and then drifts off them; this keeps what worked. State observations only."""
     self_imitation_filter: bool = False
     """Imitate a stored action only where the critic values it above the actor's own action (the Q
@@ -159,16 +159,30 @@ class PrimitiveSAC(SAC):
         mask[self.arg_slices[int(np.argmax(action[: self.n_primitives]))]] = True
         return mask
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        super().train(gradient_steps, batch_size)
-        if self.self_imitation > 0 and len(self.successes):
-            for _ in range(gradient_steps):
-                self._imitate_successes(batch_size)
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # The imitation term joins SAC's actor loss inside the same optimizer step: the hook adds its
+        # gradient to the one SAC's actor loss has just left (a separate Adam step would also replay
+        # SAC's momentum). Registered on every build and load; hooks are not saved.
+        self.actor.optimizer.register_step_pre_hook(self._add_imitation_gradient)
 
-    def _imitate_successes(self, batch_size: int) -> None:
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self._imitation_batch_size = batch_size
+        super().train(gradient_steps, batch_size)
+
+    def _add_imitation_gradient(self, optimizer, args, kwargs) -> None:
+        if self.self_imitation > 0 and len(self.successes):
+            with torch.enable_grad():
+                self.imitation_loss(getattr(self, "_imitation_batch_size", 256)).backward()
+
+    def imitation_loss(self, batch_size: int) -> torch.Tensor:
+        """W * mean|Q| * squared error of the deterministic action to stored successful actions, on a
+        batch from the success store (only where the critic prefers them, with the Q filter)."""
         obs, actions, mask = (
             torch.as_tensor(a, device=self.device) for a in self.successes.sample(batch_size)
         )
+        # Stored scores of +-1 (demonstrations) would pull the Gaussian's mean without bound.
+        actions = actions.clamp(-0.98, 0.98)
         mean, _, _ = self.actor.get_action_dist_params(obs)
         policy_action = torch.tanh(mean)
         with torch.no_grad():
@@ -180,12 +194,10 @@ class PrimitiveSAC(SAC):
             scale = q_policy.abs().mean().clamp(min=1.0)
         error = (((policy_action - actions) ** 2) * mask).sum(-1) / mask.sum(-1)
         loss = self.self_imitation * scale * (keep * error).mean()
-        self.actor.optimizer.zero_grad()
-        loss.backward()
-        self.actor.optimizer.step()
         self.logger.record("train/self_imitation_loss", float(loss.item()))
         self.logger.record("train/self_imitation_kept", float(keep.mean().item()))
         self.logger.record("train/self_imitation_transitions", len(self.successes))
+        return loss
 
 
 class SuccessStore:
