@@ -223,3 +223,15 @@ def test_self_imitation_is_sac_from_state(tmp_path, algo, obs):
     with pytest.raises(ValueError, match="sac.self_imitation"):
         train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, self_imitation=1.0)))
     assert not (tmp_path / "bad").exists()
+
+
+def test_resume_refuses_a_store_that_did_not_load(tmp_path):
+    import json
+
+    run = train(_cfg(tmp_path / "r", 40))
+    counters = run / "checkpoints" / "step_40" / "counters.json"
+    saved = json.loads(counters.read_text())
+    assert saved["self_imitation_store"] > 0
+    counters.write_text(json.dumps({**saved, "self_imitation_store": saved["self_imitation_store"] + 1}))
+    with pytest.raises(RuntimeError, match="did not load completely"):
+        train(_cfg(tmp_path / "r", 80, resume=True))

@@ -233,6 +233,11 @@ class SuccessStore:
             if dones[i]:
                 self.finish(i)
 
+    def drop_partial_episodes(self) -> None:
+        """Forget the episodes in progress (their envs are reset, as on resume)."""
+        self._pending.clear()
+        self._succeeded.clear()
+
     def finish(self, i: int = 0) -> None:
         """End env `i`'s episode (done, or cut short by its caller): keep it if it succeeded."""
         if i in self._succeeded:

@@ -263,6 +263,8 @@ class RunCallback(BaseCallback):
             "last_eval": self.last_eval,
             "episodes": self.episodes,
             "best": self.best,
+            # What resume checks the restored model against (SB3 only warns on an attribute it cannot load).
+            "self_imitation_store": len(getattr(self.model, "successes", ())),
         }
 
     def checkpoint(self, step: int) -> None:
@@ -320,6 +322,14 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         model.arg_slices = tuple(codec.arg_slices) if codec is not None else ()
         model.self_imitation = cfg.sac.self_imitation
         model.self_imitation_filter = cfg.sac.self_imitation_filter
+        if counters is not None:
+            saved = counters.get("self_imitation_store", 0)
+            if len(model.successes) != saved:
+                raise RuntimeError(
+                    f"{ckpt}: the self-imitation store holds {len(model.successes)} transitions, the "
+                    f"checkpoint saved {saved}; the model did not load completely"
+                )
+            model.successes.drop_partial_episodes()  # the envs start new episodes on resume
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     callback = RunCallback(cfg, derived, run, metrics, eval_venv, counters)
     if cfg.algo == "sac" and cfg.sac.demos and ckpt is None:
