@@ -73,8 +73,8 @@ class SACConfig:
     training episodes, and then drifts off them; this keeps what worked. State observations only."""
     self_imitation_filter: bool = False
     """Imitate a stored action only where the critic values it above the actor's own action (the Q
-    filter of Nair et al., 2018). Off by default: on sweep-into it kept only 2-30% of the stored actions
-    (the critic overvalues the actor's own) and the policy did not hold the goal (docs/benchmarks.md)."""
+    filter of Nair et al., 2018). Off by default: on sweep-into the policy held the goal without it and
+    not with it (docs/benchmarks.md)."""
     self_imitation_capacity: int = 5000
     """Transitions of successful episodes kept for self-imitation (first in, first out)."""
 
