@@ -144,6 +144,19 @@ class PrimitiveSAC(SAC):
         self.successes = SuccessStore(self_imitation_capacity, seed=kwargs.get("seed") or 0)
         super().__init__(*args, **kwargs)
 
+    def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+        if self.primitive_explore > 0 and self.n_primitives and self.num_timesteps >= learning_starts:
+            # The action space's generator: seeded by SB3 and saved in every checkpoint (exact resume).
+            rng = self.action_space.np_random
+            for i in range(n_envs):
+                if rng.random() < self.primitive_explore:
+                    # Fresh uniform scores: their argmax is a uniformly random primitive. The buffer
+                    # stores the action that ran, so SAC's off-policy update stays correct.
+                    buffer_action[i, : self.n_primitives] = rng.uniform(-1.0, 1.0, self.n_primitives)
+            action = self.policy.unscale_action(buffer_action)
+        return action, buffer_action
+
     def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos) -> None:
         if self.self_imitation > 0:
             self.successes.record(self._last_obs, buffer_action, dones, infos, self.relevant_dims)
@@ -259,19 +272,6 @@ class SuccessStore:
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         idx = self.rng.integers(0, self.size, size=batch_size)
         return self.obs[idx], self.actions[idx], self.masks[idx]
-
-    def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
-        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-        if self.primitive_explore > 0 and self.n_primitives and self.num_timesteps >= learning_starts:
-            # The action space's generator: seeded by SB3 and saved in every checkpoint (exact resume).
-            rng = self.action_space.np_random
-            for i in range(n_envs):
-                if rng.random() < self.primitive_explore:
-                    # Fresh uniform scores: their argmax is a uniformly random primitive. The buffer
-                    # stores the action that ran, so SAC's off-policy update stays correct.
-                    buffer_action[i, : self.n_primitives] = rng.uniform(-1.0, 1.0, self.n_primitives)
-            action = self.policy.unscale_action(buffer_action)
-        return action, buffer_action
 
 
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
