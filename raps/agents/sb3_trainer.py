@@ -139,14 +139,10 @@ class RunCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self.start_step = self.model.num_timesteps
         if self.cfg.progress:
-            from tqdm.auto import tqdm
+            from raps.progress import progress_bar
 
-            self.bar = tqdm(
-                total=self.cfg.total_steps,
-                initial=self.model.num_timesteps,
-                unit="step",
-                desc=f"{self.cfg.algo} {self.cfg.task}",
-                mininterval=1.0,
+            self.bar = progress_bar(
+                self.cfg.total_steps, self.model.num_timesteps, f"{self.cfg.algo} {self.cfg.task}"
             )
 
     def _on_step(self) -> bool:

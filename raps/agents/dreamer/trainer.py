@@ -229,9 +229,9 @@ def _crossed(period: int, horizon: int, before: int, after: int) -> bool:
 def _progress_bar(cfg: TrainConfig, step: int):
     if not cfg.progress:
         return None
-    from tqdm.auto import tqdm
+    from raps.progress import progress_bar
 
-    return tqdm(total=cfg.total_steps, initial=step, unit="step", desc=f"dreamer {cfg.task}", mininterval=1.0)
+    return progress_bar(cfg.total_steps, step, f"dreamer {cfg.task}")
 
 
 def _tensorboard(writer, row: dict, train_metrics: dict, step: int) -> None:
