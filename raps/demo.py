@@ -140,7 +140,7 @@ def run(cfg: DemoConfig) -> list[dict]:
         t0 = time.perf_counter()
         ok, names, frames, keyframes = _episode_frames(task, 0, cfg, robot)
         imageio.mimwrite(cfg.out / f"{label}.mp4", frames, fps=30, macro_block_size=16)
-        sheet_rows.append([_label(k, ok) for k in keyframes])
+        sheet_rows.append((label, ok, [_label(k, ok) for k in keyframes]))
         wins = int(ok)
         for seed in range(1, cfg.seeds):
             env = raps.make(task, obs="state", seed=seed, robot=robot)
@@ -156,12 +156,7 @@ def run(cfg: DemoConfig) -> list[dict]:
             }
         )
         print(f"{label:28s} success {wins}/{cfg.seeds}  [{' '.join(names)}]")
-    width = max(len(r) for r in sheet_rows)
-    blank = np.zeros_like(sheet_rows[0][0])
-    sheet = np.concatenate(
-        [np.concatenate(r + [blank] * (width - len(r)), axis=1) for r in sheet_rows], axis=0
-    )
-    imageio.imwrite(cfg.out / "contact_sheet.png", sheet)
+    _contact_sheet(sheet_rows, cfg.out / "contact_sheet.png")
     with open(cfg.out / "summary.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -169,6 +164,44 @@ def run(cfg: DemoConfig) -> list[dict]:
     _plot(rows, cfg.out / "success.png")
     print(f"wrote {len(rows)} videos, contact_sheet.png, success.png and summary.csv to {cfg.out}/")
     return rows
+
+
+#: Keyframes per line of the contact sheet; longer episodes (multi-task: 16) wrap onto more lines.
+SHEET_COLUMNS = 8
+
+
+def _contact_sheet(rows: list[tuple[str, bool, list[np.ndarray]]], path: Path) -> None:
+    """One block per task: its name and success on the left, then the frame at the start and after each
+    primitive, wrapped at `SHEET_COLUMNS`; cells past a task's last frame stay empty (white)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = []  # (label or "", ok, frames of one line)
+    for label, ok, frames in rows:
+        for start in range(0, len(frames), SHEET_COLUMNS):
+            lines.append((label if start == 0 else "", ok, frames[start : start + SHEET_COLUMNS]))
+    columns = min(SHEET_COLUMNS, max(len(f) for _, _, f in lines))
+    cell, label_width = 1.1, 2.6  # inches
+    fig = plt.figure(figsize=(label_width + columns * cell, len(lines) * cell))
+    grid = fig.add_gridspec(len(lines), columns + 1, width_ratios=[label_width / cell] + [1] * columns)
+    for i, (label, ok, frames) in enumerate(lines):
+        if label:
+            ax = fig.add_subplot(grid[i, 0])
+            ax.axis("off")
+            ax.text(0.98, 0.62, label, ha="right", va="center", fontsize=8, transform=ax.transAxes)
+            verdict, color = ("success", "tab:green") if ok else ("failed", "tab:red")
+            ax.text(
+                0.98, 0.32, verdict, ha="right", va="center", fontsize=8, color=color, transform=ax.transAxes
+            )
+        for j, frame in enumerate(frames):
+            ax = fig.add_subplot(grid[i, j + 1])
+            ax.imshow(frame)
+            ax.axis("off")
+    fig.subplots_adjust(left=0.005, right=0.995, top=0.995, bottom=0.005, wspace=0.03, hspace=0.06)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _plot(rows: list[dict], path: Path) -> None:

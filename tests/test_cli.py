@@ -2,6 +2,8 @@
 
 import csv
 
+import imageio.v2 as imageio
+
 from raps.cli import main
 
 
@@ -33,6 +35,9 @@ def test_demo_writes_videos_sheet_and_table(tmp_path, capsys):
         "robosuite-door-Panda.mp4",
     }
     assert (out / "contact_sheet.png").stat().st_size > 0 and (out / "success.png").exists()
+    # The sheet pads short episodes with white, not black (the Meta-World sky is its only black).
+    sheet = imageio.imread(out / "contact_sheet.png")[..., :3]
+    assert (sheet.max(axis=-1) < 8).mean() < 0.05
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 18 and all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
