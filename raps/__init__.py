@@ -63,8 +63,10 @@ def make(
     robot: robosuite arm name; other suites take None.
     seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
     reward: "sparse" (default, as in the paper: 1.0 on a step with success, multi-task +1 per new
-        subtask) or "dense" (the suite's own shaped reward after each step: Meta-World's, up to 10 per step;
-        robosuite's `reward_shaping=True` reward, 0..1; Kitchen has none).
+        subtask), "dense" (the suite's own shaped reward after each step: Meta-World's, up to 10 per step;
+        robosuite's `reward_shaping=True` reward, 0..1; Kitchen has none) or "progress" (Meta-World tasks
+        whose success is an object-goal distance: the sparse reward plus potential-based shaping on the
+        hand-object and object-goal distances).
     Other keyword arguments go to `RapsEnv`: reward, primitive_set, dummy ("3dof" | "6dof" | None),
     stop_tolerance, terminate_on_success, success_check_every, render_mode, render_size, record_every.
     """
