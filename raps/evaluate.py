@@ -1,4 +1,7 @@
-"""`raps eval`: load a run's latest checkpoint or best policy; report success, return, primitive usage."""
+"""`raps eval`: load a run's latest checkpoint or best policy; report success, return, primitive usage.
+
+The envs are rebuilt from the run's saved config, its primitive ablations (dummy, primitive_set)
+included; a config saved before a field existed loads with that field's default."""
 
 from __future__ import annotations
 
@@ -80,6 +83,9 @@ def evaluate_run(ec: EvalConfig) -> dict:
             "robot": ec.robot,
             "seed": cfg.seed,
             "task_seed": cfg.task_seed,
+            # The primitive ablations the run was trained (and is evaluated) with; absent in old configs.
+            "dummy": cfg.dummy,
+            "primitive_set": list(cfg.primitive_set) if cfg.primitive_set is not None else None,
         }
     )
     # One file per (task, robot, seed): evaluations with different settings never overwrite each other.

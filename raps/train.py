@@ -32,6 +32,8 @@ from raps.agents.dreamer.agent import DreamerConfig
 from raps.agents.sb3 import PPOConfig, SACConfig
 
 ALGOS = ("dreamer", "sac", "ppo")
+#: TrainConfig.dummy -> raps.make's `dummy`.
+DUMMIES = {"3dof": "3dof", "6dof": "6dof", "none": None}
 
 
 @dataclass
@@ -85,6 +87,13 @@ class TrainConfig:
     """Write an eval video (mp4) at the end of training."""
     max_minutes: float | None = None
     """Stop at the first episode boundary after this much wall-clock (benchmarks with equal budgets)."""
+    dummy: Literal["3dof", "6dof", "none"] = "3dof"
+    """The dummy primitive move_delta_ee_pose (appendix Figs 14, 15): 3dof (position deltas, the paper's
+    default), 6dof (adds roll-pitch-yaw), none (removed from the primitive set). Primitives only."""
+    primitive_set: tuple[str, ...] | None = None
+    """Primitive names to use instead of the suite's set, comma-separated (--primitive-set
+    grasp,lift,move_delta_ee_pose); kept in the library's canonical order. None: the suite's set.
+    Primitives only; --dummy none removes move_delta_ee_pose from it."""
     progress: bool = True
     sac: SACConfig = field(default_factory=SACConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -125,6 +134,7 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
+    _validate_primitives(cfg)
     _validate_exploration(cfg)
     _validate_demos(cfg, tasks)
     if cfg.device == "cuda":
@@ -132,6 +142,88 @@ def validate(cfg: TrainConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
+
+
+def primitive_names(cfg: TrainConfig) -> tuple[str, ...] | None:
+    """`cfg.primitive_set` as a tuple of names: commas split (the CLI passes `a,b,c` as one string)."""
+    value = cfg.primitive_set
+    if value is None:
+        return None
+    if isinstance(value, str):
+        value = (value,)
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ValueError(f"primitive_set must be primitive names (a,b,c) or None, got {value!r}")
+    return tuple(name.strip() for v in value for name in v.split(",") if name.strip())
+
+
+def primitive_kwargs(cfg: TrainConfig) -> dict:
+    """The `raps.make` options of the config's primitive ablations (none over raw control)."""
+    if cfg.control != "primitives":
+        return {}
+    return {"primitive_set": primitive_names(cfg), "dummy": DUMMIES[cfg.dummy]}
+
+
+def _validate_primitives(cfg: TrainConfig) -> None:
+    """dummy / primitive_set: allowed values, names the task's suite offers, primitives control only."""
+    from raps.primitives.library import PRIMITIVE_NAMES
+
+    if cfg.dummy not in DUMMIES:
+        raise ValueError(f"dummy={cfg.dummy!r} is not allowed; choose one of {list(DUMMIES)}")
+    names = primitive_names(cfg)
+    if names is None and cfg.dummy == "3dof":
+        return
+    if cfg.control != "primitives":
+        raise ValueError(
+            f"dummy and primitive_set choose primitives; control={cfg.control!r} has none (use "
+            "control='primitives', or leave dummy='3dof' and primitive_set unset)"
+        )
+    if cfg.sac.demos:
+        raise ValueError(
+            "sac.demos runs the suite's scripted solutions, written for its own primitive set and the "
+            "3-DOF dummy; drop sac.demos or dummy/primitive_set"
+        )
+    if names is not None:
+        if not names:
+            raise ValueError("primitive_set is empty; give comma-separated names, e.g. grasp,lift,push")
+        unknown = [n for n in names if n not in PRIMITIVE_NAMES]
+        if unknown:
+            raise ValueError(
+                f"primitive_set: unknown primitive(s) {unknown}; primitives: {list(PRIMITIVE_NAMES)}"
+            )
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"primitive_set names {repeated} more than once")
+        if cfg.dummy == "6dof" and "move_delta_ee_pose" not in names:
+            raise ValueError(
+                "dummy='6dof' configures move_delta_ee_pose, which primitive_set leaves out; add it or "
+                "keep dummy='3dof'"
+            )
+    _validate_suite_primitives(cfg, names)
+
+
+def _validate_suite_primitives(cfg: TrainConfig, names: tuple[str, ...] | None) -> None:
+    """What the task's suite can run: its primitives' step budgets, and whether its arm turns the hand."""
+    from raps.arms.osc import OscArm
+    from raps.primitives.library import PRIMITIVE_NAMES
+    from raps.suites import make_task
+
+    task = make_task(cfg.task, **({"robot": cfg.robot} if cfg.robot else {}))
+    defaults, position_only = task.defaults, isinstance(task.arm, OscArm)
+    task.close()
+    offered = [n for n in PRIMITIVE_NAMES if n in defaults.low_level_steps]
+    chosen = defaults.primitive_set if names is None else names
+    missing = [n for n in chosen if n not in offered]
+    if missing:
+        raise ValueError(
+            f"primitive_set: {missing} not available on {cfg.task}; its primitives: {offered} (its "
+            f"default set: {list(defaults.primitive_set)})"
+        )
+    if cfg.dummy == "none" and all(n == "move_delta_ee_pose" for n in chosen):
+        raise ValueError("the primitive set is empty once dummy='none' removes move_delta_ee_pose")
+    if cfg.dummy == "6dof" and position_only:
+        raise ValueError(
+            f"dummy='6dof' turns the hand; {cfg.task}'s OSC position control does not (use '3dof' or 'none')"
+        )
 
 
 def _validate_her(cfg: TrainConfig) -> None:
@@ -295,7 +387,7 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
     """The training/eval environment a config describes (`env_kwargs` may override the robot)."""
     import raps
 
-    env_kwargs = {"robot": cfg.robot, **env_kwargs}
+    env_kwargs = {"robot": cfg.robot, **primitive_kwargs(cfg), **env_kwargs}
     return raps.make(
         cfg.task,
         control=cfg.control,
@@ -338,7 +430,14 @@ class RandomStart(gym.Wrapper):
 def default_run_dir(cfg: TrainConfig) -> Path:
     on = f"-{cfg.robot}" if cfg.robot else ""
     placement = "" if cfg.task_seed is None else f"-t{cfg.task_seed}"
-    return Path("runs") / f"{cfg.task}{on}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}{placement}"
+    # Ablations get their own directory, so that they never collide with the run they are compared to.
+    names = primitive_names(cfg)
+    ablation = ("" if cfg.dummy == "3dof" else f"-dummy-{cfg.dummy}") + (
+        "" if names is None else "-set-" + "+".join(names)
+    )
+    return Path("runs") / (
+        f"{cfg.task}{on}-{cfg.algo}-{cfg.control}-{cfg.obs}-s{cfg.seed}{placement}{ablation}"
+    )
 
 
 def prepare_run_dir(cfg: TrainConfig) -> Path:
@@ -379,27 +478,38 @@ def config_from_json(data: dict) -> TrainConfig:
     c["ppo"] = PPOConfig(**{**c["ppo"], "net_arch": tuple(c["ppo"]["net_arch"])})
     c["dreamer"] = DreamerConfig(**c["dreamer"])
     c["run_dir"] = Path(c["run_dir"]) if c.get("run_dir") else None
+    # Runs saved before a field existed load with its default (dummy, primitive_set, ...).
+    if c.get("primitive_set") is not None:
+        c["primitive_set"] = tuple(c["primitive_set"])
     return TrainConfig(**c)
 
 
 class MetricsLog:
     """metrics.csv: one row per log interval. Columns: env steps, low-level steps, gradient updates,
-    wall-clock, train/eval return and success, cumulative primitive usage counts."""
+    wall-clock, train/eval return and success, cumulative primitive usage counts of training
+    (`usage_<name>`), and on rows with an evaluation the evaluation policy's usage: the mean number of
+    unique primitives per eval episode and the call counts over that evaluation's episodes
+    (`eval_unique_primitives`, `eval_usage_<name>`; appendix Figs 12, 13)."""
 
     def __init__(self, path: Path, primitive_names: list[str]):
         self.path = path
         self.usage_columns = [f"usage_{n}" for n in primitive_names]
-        self.columns = [
-            "env_steps",
-            "low_level_steps",
-            "updates",
-            "wall_time",
-            "episodes",
-            "train_return",
-            "train_success",
-            "eval_return",
-            "eval_success",
-        ] + self.usage_columns
+        self.eval_usage_columns = ["eval_unique_primitives"] + [f"eval_usage_{n}" for n in primitive_names]
+        self.columns = (
+            [
+                "env_steps",
+                "low_level_steps",
+                "updates",
+                "wall_time",
+                "episodes",
+                "train_return",
+                "train_success",
+                "eval_return",
+                "eval_success",
+            ]
+            + self.usage_columns
+            + self.eval_usage_columns
+        )
 
     def start(self, keep_rows_upto: int | None) -> None:
         """New file, or (resume) keep the rows up to the checkpoint and save the rest aside."""
@@ -413,7 +523,9 @@ class MetricsLog:
         if len(keep) < len(rows):
             shutil.copy(self.path, self.path.with_name(f"metrics.before-resume-{int(time.time())}.csv"))
         with open(self.path, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=self.columns)
+            # Rows of an older run lack the newer columns (left empty) and may carry a renamed one
+            # (joint_velocity runs once logged an always-zero usage_raw), which is dropped.
+            writer = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(keep)
 
@@ -473,7 +585,7 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         )
     else:
         run = prepare_run_dir(cfg)
-        cfg = dataclasses.replace(cfg, run_dir=run)
+        cfg = dataclasses.replace(cfg, run_dir=run, primitive_set=primitive_names(cfg))
     derived = derive(cfg)
     (run / "config.json").write_text(json.dumps(config_to_json(cfg, derived), indent=2))
     if cfg.algo == "dreamer":
