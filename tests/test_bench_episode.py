@@ -84,7 +84,7 @@ def test_zero_latencies_leave_the_low_level_action_count(control_period_s):
 
 
 @pytest.mark.parametrize("name", ["control_period_s", "policy_latency_s", "round_trip_s", "image_capture_s"])
-@pytest.mark.parametrize("bad", [-0.001, math.nan, math.inf, "1"])
+@pytest.mark.parametrize("bad", [-0.001, math.nan, math.inf, "1", True])
 def test_bad_latency_parameters_name_themselves(name, bad):
     with pytest.raises(ValueError, match=f"{name} must be a finite number >= 0"):
         RobotLatency(**{name: bad})

@@ -36,13 +36,18 @@ PAPER_PRIMITIVE_EPISODE_S = 0.51
 ROUND_TRIPS_S = (0.0, 0.005, 0.020, 0.050, 0.100)
 
 
+def _is_finite_number(value) -> bool:
+    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    return number and math.isfinite(value)
+
+
 def _check_non_negative(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value >= 0):
+    if not (_is_finite_number(value) and value >= 0):
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
 def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float, np.integer, np.floating)) and math.isfinite(value) and value > 0):
+    if not (_is_finite_number(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
