@@ -1,4 +1,5 @@
-"""Dreamer's parts on toy cases: hybrid actor log-prob/entropy, REINFORCE direction, world-model overfit."""
+"""Dreamer's parts on toy cases: hybrid actor log-prob/entropy, REINFORCE direction, world-model overfit,
+the truncated-normal raw actor, the one batch definition shared by the trainer and the benchmark."""
 
 import numpy as np
 import pytest
@@ -6,9 +7,12 @@ import torch
 from torch.distributions import Categorical, Normal
 
 import raps
-from raps.agents.dreamer.agent import Dreamer, DreamerConfig
-from raps.agents.dreamer.networks import HybridActor
+from raps.agents.dreamer import trainer
+from raps.agents.dreamer.agent import Dreamer, DreamerConfig, primitive_batch
+from raps.agents.dreamer.networks import ContinuousActor, HybridActor, TruncatedNormal
 from raps.agents.dreamer.trainer import EpisodeReplay, run_episode
+from raps.bench import dreamer_throughput
+from raps.train import Derived
 
 
 def toy_actor():
@@ -93,3 +97,166 @@ def test_decoder_first_layer_matmul_equals_the_transposed_conv():
     slow = dec(feat)
     assert fast.shape == slow.shape == (3, 2, 64, 64, 3)
     torch.testing.assert_close(fast, slow)
+
+
+# ---- the batch: one definition for the trainer and the throughput benchmark ---------------------------
+
+
+def test_primitive_batch_is_2500_over_h_whole_episodes():
+    assert primitive_batch(5) == (500, 6)
+    assert primitive_batch(15) == (166, 16)
+    assert primitive_batch(np.int64(5)) == (500, 6)
+    for bad in (0, -5, 2.5, True, "5"):
+        with pytest.raises(ValueError, match="horizon must be a positive integer"):
+            primitive_batch(bad)
+
+
+def test_config_batch_shape_defaults_and_overrides():
+    cfg = DreamerConfig()
+    assert cfg.batch_shape(hybrid=True, horizon=5) == (500, 6)
+    assert cfg.batch_shape(hybrid=True, horizon=15) == (166, 16)
+    assert cfg.batch_shape(hybrid=False, horizon=500) == (50, 50)
+    assert DreamerConfig(batch_size=8).batch_shape(True, 5) == (8, 6)
+    assert DreamerConfig(batch_length=3).batch_shape(False, 500) == (50, 3)
+
+
+def _derived(horizon: int) -> Derived:
+    return Derived(horizon=horizon, gamma=0.8, image_size=64, n_envs=1, quantum=1, device="cpu")
+
+
+def test_trainer_and_benchmark_use_the_config_batch(monkeypatch):
+    cfg = DreamerConfig()
+    assert trainer.batch_shape(cfg, _derived(5), hybrid=True) == (500, 6)
+    cases = {hybrid: (b, t) for _, hybrid, b, t in dreamer_throughput.batch_cases(cfg)}
+    assert cases == {True: (500, 6), False: (50, 50)}
+    assert [label for label, *_ in dreamer_throughput.batch_cases(cfg)] == [
+        "primitives (500 x 6)",
+        "raw (50 x 50)",
+    ]
+    # Both read DreamerConfig.batch_shape: changing it changes both.
+    monkeypatch.setattr(DreamerConfig, "batch_shape", lambda self, hybrid, horizon: (7, horizon + 2))
+    assert trainer.batch_shape(cfg, _derived(5), hybrid=True) == (7, 7)
+    cases = {hybrid: (b, t) for _, hybrid, b, t in dreamer_throughput.batch_cases(cfg)}
+    assert cases == {True: (7, 7), False: (7, 502)}
+
+
+def test_throughput_benchmark_runs_end_to_end_on_a_tiny_agent():
+    cfg = DreamerConfig(model_hidden=16, deter=8, stoch=4, rssm_hidden=8, batch_size=2, batch_length=None)
+    results = dreamer_throughput.run(obs="state", repeats=1, write=False, cfg=cfg)
+    assert set(results) == {"primitives (2 x 6)", "raw (2 x 50)"}
+    for r in results.values():
+        assert r["sequences_per_s"] > 0 and np.isfinite(r["behaviour_s"])
+
+
+# ---- the truncated-normal raw actor ----------------------------------------------------------------
+
+# means in (-1, 1) as tanh gives them, near the bounds too; stds from min_std 0.1 to the top 2.1
+LOCS = torch.tensor([0.0, 0.5, -0.9, 0.999, -0.99999, 0.3])
+SCALES = torch.tensor([1.1, 0.1, 0.3, 0.1, 0.1, 2.1])
+
+
+def test_truncated_normal_samples_stay_inside_the_clipped_bounds():
+    dist = TruncatedNormal(LOCS, SCALES)
+    x = dist.rsample((20000,), generator=torch.Generator().manual_seed(0))
+    assert x.shape == (20000, 6) and x.dtype == torch.float32
+    assert x.min() >= -1 + 1e-6 and x.max() <= 1 - 1e-6
+    assert x.min() < -0.99 and x.max() > 0.99  # the bounds are reached, clipped just inside
+    assert torch.isfinite(dist.log_prob(x)).all()
+    # a mean at the bound with the smallest std piles samples onto it: clipped, not +-1 or nan
+    edge = TruncatedNormal(torch.ones(1000), torch.full((1000,), 0.1)).rsample()
+    assert torch.isfinite(edge).all() and edge.max() <= 1 - 1e-6
+
+
+def test_truncated_normal_log_prob_and_entropy_match_scipy():
+    stats = pytest.importorskip("scipy.stats")
+    loc, scale = LOCS.double().numpy(), SCALES.double().numpy()
+    ref = stats.truncnorm((-1 - loc) / scale, (1 - loc) / scale, loc=loc, scale=scale)
+    dist = TruncatedNormal(LOCS, SCALES)
+    x = torch.tensor([0.2, 0.55, -0.95, 0.9, -0.99, 0.99])
+    np.testing.assert_allclose(dist.log_prob(x).numpy(), ref.logpdf(x.double().numpy()), atol=1e-5)
+    np.testing.assert_allclose(dist.entropy().numpy(), ref.entropy(), atol=1e-5)
+    assert dist.log_prob(torch.tensor([1.5, 0, 0, 0, 0, -1.01]))[[0, 5]].tolist() == [-np.inf, -np.inf]
+    # the samples follow the distribution: mean and std within sampling error
+    x = dist.rsample((50000,), generator=torch.Generator().manual_seed(1)).double()
+    np.testing.assert_allclose(x.mean(0).numpy(), ref.mean(), atol=5 * ref.std().max() / np.sqrt(50000))
+    np.testing.assert_allclose(x.std(0).numpy(), ref.std(), rtol=0.02)
+
+
+def test_truncated_normal_bounds_far_in_a_tail_stay_finite():
+    # loc 20-40 std devs from both bounds, either side: a naive erf-based CDF gives 0 there
+    dist = TruncatedNormal(torch.tensor([3.0, -3.0]), torch.tensor([0.1, 0.1]))
+    x = dist.rsample((100,), generator=torch.Generator().manual_seed(0))
+    assert torch.isfinite(x).all() and (x[:, 0] > 0.9).all() and (x[:, 1] < -0.9).all()
+    assert torch.isfinite(dist.log_prob(x)).all() and torch.isfinite(dist.entropy()).all()
+    torch.testing.assert_close(dist.entropy()[0], dist.entropy()[1])
+
+
+def test_truncated_normal_rsample_gradient_is_the_reparameterization():
+    loc = LOCS.clone().requires_grad_()
+    scale = SCALES.clone().requires_grad_()
+    TruncatedNormal(loc, scale).rsample((64,), generator=torch.Generator().manual_seed(0)).sum().backward()
+    for grad in (loc.grad, scale.grad):
+        assert torch.isfinite(grad).all() and (grad != 0).all()
+
+    # exact: the sample as a function of (loc, scale) at fixed uniforms, against finite differences
+    def sample(loc, scale):
+        gen = torch.Generator().manual_seed(2)
+        return TruncatedNormal(loc, scale, clip=0.0).rsample((3,), generator=gen)
+
+    params = (LOCS[:4].double().requires_grad_(), SCALES[:4].double().requires_grad_())
+    assert torch.autograd.gradcheck(sample, params)
+    assert torch.autograd.gradcheck(lambda m, s: TruncatedNormal(m, s).entropy(), params)
+
+
+def test_truncated_normal_is_deterministic_under_a_seeded_generator():
+    dist = TruncatedNormal(LOCS, SCALES)
+
+    def draw(seed):
+        return dist.rsample((5,), generator=torch.Generator().manual_seed(seed))
+
+    assert torch.equal(draw(3), draw(3)) and not torch.equal(draw(3), draw(4))
+
+
+def test_raw_actor_distribution_choice():
+    assert DreamerConfig().raw_actor_dist == "trunc_normal"
+    with pytest.raises(
+        ValueError, match="raw_actor_dist='gaussian' is not allowed.*trunc_normal.*tanh_normal"
+    ):
+        DreamerConfig(raw_actor_dist="gaussian")
+    with pytest.raises(ValueError, match="not allowed"):
+        ContinuousActor(4, 2, hidden=8, layers=1, dist="beta")
+    torch.manual_seed(0)
+    feat = torch.randn(32, 4)
+    for name in ("trunc_normal", "tanh_normal"):
+        actor = ContinuousActor(4, 2, hidden=8, layers=1, dist=name)
+        gen = torch.Generator().manual_seed(0)
+        action, logp, entropy = actor.sample(feat, generator=gen)
+        again, _, _ = actor.sample(feat, generator=torch.Generator().manual_seed(0))
+        assert torch.equal(action, again) and action.abs().max() < 1
+        assert torch.isfinite(logp).all() and entropy.shape == (32,)
+        mean = actor.net(feat).chunk(2, -1)[0]
+        torch.testing.assert_close(actor.mode(feat), torch.tanh(mean))
+        (action.sum() + entropy.sum()).backward()
+        assert all(torch.isfinite(p.grad).all() and p.grad.abs().sum() > 0 for p in actor.parameters())
+    assert isinstance(ContinuousActor(4, 2, hidden=8, layers=1).dist(feat), TruncatedNormal)
+
+
+@pytest.mark.parametrize("dist", ["trunc_normal", "tanh_normal"])
+def test_tiny_raw_action_train_step(dist):
+    torch.manual_seed(0)
+    cfg = DreamerConfig(model_hidden=16, deter=8, stoch=4, rssm_hidden=8, imag_horizon=3, raw_actor_dist=dist)
+    agent = Dreamer(cfg, "state", 6, 3, None, 0.99, 10, "cpu", 0)
+    assert agent.actor.dist_name == dist
+    gen = torch.Generator().manual_seed(0)
+    batch = {
+        "obs": torch.randn(3, 5, 6, generator=gen),
+        "action": torch.rand(3, 5, 3, generator=gen) * 2 - 1,
+        "reward": torch.rand(3, 5, generator=gen),
+        "discount": torch.ones(3, 5),
+    }
+    before = [p.detach().clone() for p in agent.actor.parameters()]
+    metrics = agent.train_step(batch)
+    assert all(np.isfinite(v) for v in metrics.values()), metrics
+    assert any(not torch.equal(b, p) for b, p in zip(before, agent.actor.parameters()))
+    action, _, _ = agent.act(np.zeros((2, 6), np.float32), None, None, explore=True)
+    assert action.shape == (2, 3) and np.abs(action).max() <= 1

@@ -1,6 +1,6 @@
-"""Dreamer world-model update throughput (sequences/s) for the primitive batch (2500/H sequences of
-length H + 1) and the raw batch (50 x 50), from 64x64 pixels, on this machine; plus where an update's
-time goes (world model vs behaviour learning)."""
+"""Dreamer world-model update throughput (sequences/s) for the training batches (over primitives the
+paper's 2500/H whole episodes of length H + 1, 500 x 6 for H = 5; over raw actions 50 x 50), from 64x64
+pixels, on this machine; plus where an update's time goes (world model vs behaviour learning)."""
 
 from __future__ import annotations
 
@@ -13,20 +13,35 @@ import raps
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
 from raps.bench.common import append_report
 
+TASK = "metaworld-drawer-close"
+PRIMITIVE_HORIZON = 5
+RAW_HORIZON = 500
 
-def _agent(obs: str, hybrid: bool, horizon: int) -> Dreamer:
-    env = raps.make("metaworld-drawer-close", obs=obs, control="primitives" if hybrid else "raw")
+
+def batch_cases(cfg: DreamerConfig | None = None) -> list[tuple[str, bool, int, int]]:
+    """(label, hybrid, sequences, length) of the timed batches: the trainer's, from
+    DreamerConfig.batch_shape, on Meta-World's horizons."""
+    cfg = cfg or DreamerConfig()
+    cases = []
+    for kind, hybrid, horizon in (("primitives", True, PRIMITIVE_HORIZON), ("raw", False, RAW_HORIZON)):
+        sequences, length = cfg.batch_shape(hybrid, horizon)
+        cases.append((f"{kind} ({sequences} x {length})", hybrid, sequences, length))
+    return cases
+
+
+def _agent(obs: str, hybrid: bool, cfg: DreamerConfig) -> Dreamer:
+    env = raps.make(TASK, obs=obs, control="primitives" if hybrid else "raw")
     u = env.unwrapped
     prims = (u.codec.num_primitives, u.codec.arg_slices) if hybrid else None
     obs_dim = None if obs == "pixels" else env.observation_space.shape[0]
     return Dreamer(
-        DreamerConfig(),
+        cfg,
         obs,
         obs_dim,
         env.action_space.shape[0],
         prims,
         0.8 if hybrid else 0.99,
-        horizon,
+        PRIMITIVE_HORIZON if hybrid else RAW_HORIZON,
         "cpu",
         0,
     )
@@ -47,19 +62,23 @@ def _batch(obs: str, b: int, t: int, a_dim: int, obs_dim: int = 39) -> dict:
     }
 
 
-def run(obs: str = "pixels", repeats: int = 3, write: bool = True, compare: bool = False) -> dict:
+def run(
+    obs: str = "pixels",
+    repeats: int = 3,
+    write: bool = True,
+    compare: bool = False,
+    cfg: DreamerConfig | None = None,
+) -> dict:
     """compare: also time the code before the speed-up (the decoder's first transposed conv through
     ATen's conv path) on the same agent and batch, alternating the two variants update by update, so
-    that a shared CPU's load falls on both alike."""
+    that a shared CPU's load falls on both alike. cfg: the agent's settings (default: the paper's)."""
+    cfg = cfg or DreamerConfig()
     torch.manual_seed(0)
     results = {}
     variants = (("before", False), ("after", True)) if compare else (("after", True),)
-    for name, hybrid, b, t, a_dim in (
-        ("primitives (417 x 6)", True, 417, 6, 25),
-        ("raw (50 x 50)", False, 50, 50, 4),
-    ):
-        agent = _agent(obs, hybrid, 5 if hybrid else 500)
-        batch = _batch(obs, b, t, a_dim)
+    for name, hybrid, b, t in batch_cases(cfg):
+        agent = _agent(obs, hybrid, cfg)
+        batch = _batch(obs, b, t, agent._action_dim())
         agent.train_step(batch)  # warm-up
         wm: dict[str, list[float]] = {v: [] for v, _ in variants}
         beh = []

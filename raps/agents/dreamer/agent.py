@@ -2,20 +2,23 @@
 
 Over primitives (the paper's changes): hybrid actor trained with REINFORCE and a value baseline, a
 learned discount (continuation) predictor that down-weights imagined steps past the episode end,
-primitive discount 1 - 1/H, imagination horizon H. Over raw actions: the standard continuous actor
-trained by backpropagating lambda-returns through the learned dynamics.
+primitive discount 1 - 1/H, imagination horizon H, batches of 2500 / H whole episodes. Over raw
+actions: DreamerV2's truncated-normal actor trained by backpropagating lambda-returns through the
+learned dynamics.
 """
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import torch
 from torch import nn
 
 from raps.agents.dreamer.networks import (
+    RAW_ACTOR_DISTS,
     RSSM,
     ContinuousActor,
     ConvDecoder,
@@ -24,6 +27,18 @@ from raps.agents.dreamer.networks import (
     kl_balanced,
     mlp,
 )
+
+PAPER_BATCH_TRANSITIONS = 2500
+"""Dreamer's 50 x 50 batch, which the paper keeps over primitives as 2500 / H whole episodes."""
+
+
+def primitive_batch(horizon: int) -> tuple[int, int]:
+    """(sequences, length) of the paper's batch over primitives: 2500 / H whole episodes (rounded down),
+    each H + 1 observations long (the reset observation and one per primitive), i.e. 2500 primitive
+    transitions as Dreamer's 50 x 50. H = 5: (500, 6); H = 15: (166, 16)."""
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise ValueError(f"the primitive horizon must be a positive integer, got {horizon!r}")
+    return max(1, PAPER_BATCH_TRANSITIONS // int(horizon)), int(horizon) + 1
 
 
 @dataclass
@@ -50,9 +65,9 @@ class DreamerConfig:
     imag_horizon: int | None = None
     """None: the task horizon over primitives (5 or 15), 15 over raw actions."""
     batch_size: int | None = None
-    """Sequences per batch; None: 2500 / H over primitives, 50 over raw actions."""
+    """Sequences per batch; None: 2500 / H over primitives (500 for H = 5), 50 over raw actions."""
     batch_length: int | None = None
-    """None: H + 1 (whole primitive episodes), 50 over raw actions."""
+    """None: H + 1 (whole primitive episodes), 50 over raw actions. See batch_shape."""
     prefill: int = 2500
     """Random-action environment steps before training."""
     train_every: int | None = None
@@ -65,10 +80,29 @@ class DreamerConfig:
     explore_arg_noise: float = 0.3
     n_envs: int = 10
     """Environments collected in lockstep with batched policy calls (the paper: 10; Kitchen 5)."""
+    raw_actor_dist: Literal["trunc_normal", "tanh_normal"] = "trunc_normal"
+    """Actor distribution over raw actions: "trunc_normal" (the paper's Table 2, DreamerV2's: a Normal
+    truncated to [-1, 1], exact entropy) or "tanh_normal" (DreamerV1's, this project's earlier actor).
+    Primitive arguments are tanh-normal either way (see HybridActor)."""
     compile: bool = False
     """torch.compile the world-model loss (CPU inductor). Measured on 2 CPU cores, 64x64 pixels, batch
-    417 x 6: ~100 s to compile for ~4% per update (pays off after ~170 updates), so off by default.
-    Compiled code draws the RSSM's noise with inductor's own RNG, so its numbers differ from eager's."""
+    417 x 6 (the throughput benchmark's batch then; training's is 500 x 6): ~100 s to compile for ~4% per
+    update (pays off after ~170 updates), so off by default. Compiled code draws the RSSM's noise with
+    inductor's own RNG, so its numbers differ from eager's."""
+
+    def __post_init__(self):
+        if self.raw_actor_dist not in RAW_ACTOR_DISTS:
+            raise ValueError(
+                f"dreamer.raw_actor_dist={self.raw_actor_dist!r} is not allowed; "
+                f"choose one of {list(RAW_ACTOR_DISTS)}"
+            )
+
+    def batch_shape(self, hybrid: bool, horizon: int) -> tuple[int, int]:
+        """(sequences, length) of a training batch: batch_size and batch_length where set, else the
+        paper's primitive_batch(horizon) over primitives and Dreamer's 50 x 50 over raw actions. The
+        trainer and `raps bench dreamer-throughput` both take their batch from here."""
+        sequences, length = primitive_batch(horizon) if hybrid else (50, 50)
+        return self.batch_size or sequences, self.batch_length or length
 
 
 class Dreamer(nn.Module):
@@ -104,7 +138,9 @@ class Dreamer(nn.Module):
                 feat, primitives[0], primitives[1], cfg.model_hidden, cfg.actor_layers
             )
         else:
-            self.actor = ContinuousActor(feat, action_dim, cfg.model_hidden, cfg.actor_layers)
+            self.actor = ContinuousActor(
+                feat, action_dim, cfg.model_hidden, cfg.actor_layers, dist=cfg.raw_actor_dist
+            )
         self.value = mlp(feat, 1, cfg.model_hidden, cfg.value_layers)
         self.target_value = copy.deepcopy(self.value).requires_grad_(False)
         model_params = [

@@ -59,9 +59,8 @@ def build_agent(cfg: TrainConfig, derived: Derived, env, dcfg: DreamerConfig) ->
 
 
 def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[int, int]:
-    if hybrid:
-        return dcfg.batch_size or max(1, 2500 // derived.horizon), dcfg.batch_length or derived.horizon + 1
-    return dcfg.batch_size or 50, dcfg.batch_length or 50
+    """(sequences, length) of a training batch, from DreamerConfig.batch_shape (the benchmark's too)."""
+    return dcfg.batch_shape(hybrid, derived.horizon)
 
 
 def run_episodes(
