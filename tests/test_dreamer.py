@@ -1,6 +1,8 @@
 """Dreamer's parts on toy cases: hybrid actor log-prob/entropy, REINFORCE direction, world-model overfit,
 the truncated-normal raw actor, the one batch definition shared by the trainer and the benchmark."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -260,3 +262,24 @@ def test_tiny_raw_action_train_step(dist):
     assert any(not torch.equal(b, p) for b, p in zip(before, agent.actor.parameters()))
     action, _, _ = agent.act(np.zeros((2, 6), np.float32), None, None, explore=True)
     assert action.shape == (2, 3) and np.abs(action).max() <= 1
+
+
+def test_raw_action_resume_equals_uninterrupted(tmp_path):
+    """The truncated-normal actor draws from torch's default generator, which checkpoints restore."""
+    from test_train import rows, tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+
+    from raps.train import train
+
+    full = train(tiny(tmp_path / "full", "dreamer", "raw", total=40))
+    train(tiny(tmp_path / "part", "dreamer", "raw", total=20))
+    part = train(tiny(tmp_path / "part", "dreamer", "raw", total=40, resume=True))
+    saved = json.loads((full / "config.json").read_text())["config"]["dreamer"]
+    assert saved["raw_actor_dist"] == "trunc_normal"
+
+    def strip(rs):
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rs]
+
+    assert strip(rows(full)) == strip(rows(part)) and int(rows(full)[-1]["updates"]) > 0
+    a = torch.load(full / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
+    b = torch.load(part / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
