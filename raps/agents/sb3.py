@@ -4,8 +4,10 @@ Defaults follow the paper's Tables 3 and 4. Pixel observations go through the RA
 (4 conv layers of 32 3x3 filters, the first with stride 2, a 50-D linear projection, LayerNorm, tanh),
 without augmentation, on 4 stacked frames; state observations use SB3's MLP.
 
-One deviation, forced by SB3: it uses one learning rate for actor, critic and the entropy
-temperature, so alpha learns at 2e-4 instead of the paper's 1e-4.
+SAC from pixels shares the encoder as RAD/CURL do (`RADPolicy`): the critic owns it and trains it with
+its TD loss; the actor reuses its conv layers, detached, under a 50-D projection of its own that the
+actor's loss trains. The entropy temperature has its own learning rate (1e-4, Table 3), separate from
+actor and critic's 2e-4.
 """
 
 from __future__ import annotations
@@ -16,14 +18,20 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import SAC
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.utils import update_learning_rate
+from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
 
 
 @dataclass
 class SACConfig:
     learning_rate: float = 2e-4
-    """Actor, critic, encoder (and, in SB3, entropy temperature) learning rate."""
+    """Actor, critic and encoder learning rate."""
+    ent_coef_learning_rate: float = 1e-4
+    """Learning rate of the entropy temperature (alpha; Table 3: 1e-4), when it is learned."""
     batch_size: int = 512
     buffer_size: int = 1_000_000
     learning_starts: int = 2500
@@ -126,6 +134,74 @@ def policy_kwargs(obs: str, net_arch: tuple[int, ...], shared_encoder: bool) -> 
     return kwargs
 
 
+class DetachedConvActor(Actor):
+    """SAC's actor over the critic's conv layers: their output is computed without gradient, so the
+    actor's loss trains only its own projection head and MLP (RAD/CURL's `detach_encoder=True`)."""
+
+    def extract_features(self, obs, features_extractor: PixelEncoder) -> torch.Tensor:
+        obs = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        with torch.no_grad():
+            conv = features_extractor.convs(obs)
+        return features_extractor.head(conv)
+
+
+class EncoderCritic(ContinuousCritic):
+    """SAC's twin Q-networks with their own encoder, which they train with the TD loss.
+
+    SB3 calls the critic twice per update: on replayed actions for the TD loss, and on the actor's
+    reparameterized actions (which carry gradient) for the actor's loss. The latter only needs dQ/da,
+    so there the encoder runs without gradient and the actor's loss leaves it untouched, as in RAD/CURL
+    (which detach the critic's encoder in the actor's update)."""
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not actions.requires_grad):
+            features = self.extract_features(obs, self.features_extractor)
+        qvalue_input = torch.cat([features, actions], dim=1)
+        return tuple(q_net(qvalue_input) for q_net in self.q_networks)
+
+
+class RADPolicy(SACPolicy):
+    """SB3's SAC policy with RAD/CURL's encoder sharing (pixels, `PixelEncoder`).
+
+    SB3's `share_features_extractor=True` does the reverse: the actor's loss trains the shared encoder
+    and the critic's optimizer leaves it out. Here the critic owns the encoder and its optimizer
+    includes it; the actor has a `PixelEncoder` of its own whose conv layers are the critic's (the same
+    modules, detached in its forward, left out of its optimizer) and whose 50-D projection head it
+    trains. The target critic keeps a full encoder copy of its own, updated by SB3's polyak step over
+    `critic.parameters()`. On load SB3 rebuilds this policy (ties included) and then loads the weights.
+    """
+
+    def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> DetachedConvActor:
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return DetachedConvActor(**actor_kwargs).to(self.device)
+
+    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> EncoderCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return EncoderCritic(**critic_kwargs).to(self.device)
+
+    def _build(self, lr_schedule) -> None:
+        if not issubclass(self.features_extractor_class, PixelEncoder):
+            raise ValueError(
+                f"RADPolicy shares PixelEncoder's conv layers; got features_extractor_class="
+                f"{self.features_extractor_class.__name__}"
+            )
+        self.actor = self.make_actor()
+        self.critic = self.make_critic()
+        # Tie the conv layers (RAD's copy_conv_weights_from); each network keeps its own head.
+        self.actor.features_extractor.convs = self.critic.features_extractor.convs
+        shared = {id(p) for p in self.critic.features_extractor.convs.parameters()}
+        actor_parameters = [p for p in self.actor.parameters() if id(p) not in shared]
+        self.actor.optimizer = self.optimizer_class(
+            actor_parameters, lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+        self.critic.optimizer = self.optimizer_class(
+            self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+        self.critic_target = self.make_critic()
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.set_training_mode(False)
+
+
 class PrimitiveSAC(SAC):
     """SB3's SAC plus primitive exploration (`SACConfig.primitive_explore`) and self-imitation of its
     own successful episodes (`SACConfig.self_imitation`); with both at 0, SAC itself."""
@@ -139,9 +215,15 @@ class PrimitiveSAC(SAC):
     self_imitation: float = 0.0
     self_imitation_filter: bool = False
 
-    def __init__(self, *args, self_imitation_capacity: int = 5000, **kwargs):
+    def __init__(
+        self, *args, self_imitation_capacity: int = 5000, ent_coef_learning_rate: float = 1e-4, **kwargs
+    ):
+        rate = ent_coef_learning_rate
+        if isinstance(rate, bool) or not (isinstance(rate, (int, float)) and 0 < rate < np.inf):
+            raise ValueError(f"ent_coef_learning_rate must be a positive finite number, got {rate!r}")
         # Instance state, saved with the model: on load SB3 restores it over these initial values.
         self.successes = SuccessStore(self_imitation_capacity, seed=kwargs.get("seed") or 0)
+        self.ent_coef_learning_rate = float(rate)
         super().__init__(*args, **kwargs)
 
     def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
@@ -174,10 +256,22 @@ class PrimitiveSAC(SAC):
 
     def _setup_model(self) -> None:
         super()._setup_model()
+        if self.ent_coef_optimizer is not None:
+            # SB3 builds the temperature's Adam with the actor/critic learning rate; the paper's is its own.
+            # On load, SB3 then restores this optimizer's saved state over it.
+            self.ent_coef_optimizer = torch.optim.Adam([self.log_ent_coef], lr=self.ent_coef_learning_rate)
         # The imitation term joins SAC's actor loss inside the same optimizer step: the hook adds its
         # gradient to the one SAC's actor loss has just left (a separate Adam step would also replay
         # SAC's momentum). Registered on every build and load; hooks are not saved.
         self.actor.optimizer.register_step_pre_hook(self._add_imitation_gradient)
+
+    def _update_learning_rate(self, optimizers) -> None:
+        # SB3's train() sets every optimizer, the temperature's included, to the one schedule: keep the
+        # temperature at its own learning rate.
+        optimizers = optimizers if isinstance(optimizers, list) else [optimizers]
+        super()._update_learning_rate([o for o in optimizers if o is not self.ent_coef_optimizer])
+        if self.ent_coef_optimizer is not None:
+            update_learning_rate(self.ent_coef_optimizer, self.ent_coef_learning_rate)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self._imitation_batch_size = batch_size
@@ -286,11 +380,17 @@ def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str
                 "goal_selection_strategy": cfg.her_strategy,
             },
         }
+    kwargs = policy_kwargs(obs, cfg.net_arch, shared_encoder=True)
+    policy = "MultiInputPolicy" if cfg.her else "MlpPolicy"
+    if obs == "pixels":
+        policy = RADPolicy
+        del kwargs["share_features_extractor"]  # RADPolicy shares the conv layers its own way
     return PrimitiveSAC(
-        "MultiInputPolicy" if cfg.her else "CnnPolicy" if obs == "pixels" else "MlpPolicy",
+        policy,
         env,
         **her,
         learning_rate=cfg.learning_rate,
+        ent_coef_learning_rate=cfg.ent_coef_learning_rate,
         buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts,
         batch_size=cfg.batch_size,
@@ -300,7 +400,7 @@ def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str
         gradient_steps=cfg.gradient_steps,
         target_update_interval=cfg.target_update_interval,
         ent_coef=cfg.ent_coef,
-        policy_kwargs=policy_kwargs(obs, cfg.net_arch, shared_encoder=True),
+        policy_kwargs=kwargs,
         self_imitation_capacity=cfg.self_imitation_capacity,
         optimize_memory_usage=False,
         seed=seed,
