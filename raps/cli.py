@@ -20,6 +20,8 @@ BENCHES = (
     "all",
 )
 
+PLOT_METRICS = ("eval_success", "train_success", "eval_return", "train_return")
+
 
 def _demo(args) -> int:
     from raps.demo import DemoConfig, run
@@ -107,14 +109,15 @@ def _eval(argv: list[str]) -> int:
 
 
 def _plot(args) -> int:
-    from raps.analysis.plots import plot_runs
+    from raps.analysis.plots import plot_runs, plot_usage
 
-    for metric in args.metric:
-        out = plot_runs(
-            [Path(r) for r in args.runs],
-            Path(args.out).with_suffix("").as_posix() + f"_{metric}.png",
-            metric=metric,
-        )
+    runs = [Path(r) for r in args.runs]
+    # --usage alone draws the usage figures only; with --metric, the curves too.
+    metrics = args.metric or ([] if args.usage else list(PLOT_METRICS[:2]))
+    for metric in metrics:
+        out = plot_runs(runs, Path(args.out).with_suffix("").as_posix() + f"_{metric}.png", metric=metric)
+        print(f"wrote {out}")
+    for out in plot_usage(runs, Path(args.out)) if args.usage else ():
         print(f"wrote {out}")
     return 0
 
@@ -199,14 +202,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="learning: seeds per task and control (default 3); robosuite-scripted: seeds (default 20)",
     )
     bench.set_defaults(func=_bench)
-    plot = sub.add_parser("plot", help="learning curves of runs: success vs env steps / wall-clock / updates")
+    plot = sub.add_parser(
+        "plot",
+        help="learning curves of runs: success vs env steps / wall-clock / updates; eval primitive usage",
+    )
     plot.add_argument("runs", nargs="+", help="run directories")
-    plot.add_argument("--out", default="plots/curves.png", help="output PNG stem (one file per metric)")
+    plot.add_argument(
+        "--out", default="plots/curves.png", help="output PNG stem: <stem>_<metric>.png, one file per figure"
+    )
     plot.add_argument(
         "--metric",
         nargs="+",
-        default=["eval_success", "train_success"],
-        choices=["eval_success", "train_success", "eval_return", "train_return"],
+        default=None,
+        choices=PLOT_METRICS,
+        help="curves to draw (default: eval_success train_success; none with --usage alone)",
+    )
+    plot.add_argument(
+        "--usage",
+        action="store_true",
+        help=(
+            "the eval policy's primitive usage vs env steps: <stem>_eval_usage.png (calls per primitive, "
+            "mean over the runs) and <stem>_eval_unique_primitives.png (unique primitives per episode, "
+            "mean +- std)"
+        ),
     )
     plot.set_defaults(func=_plot)
     tasks = sub.add_parser("tasks", help="list the registered task ids")

@@ -1,4 +1,4 @@
-"""Pieces both trainers share: evaluation summaries and eval videos."""
+"""Pieces both trainers share: evaluation summaries, their metrics.csv columns and eval videos."""
 
 from __future__ import annotations
 
@@ -29,6 +29,19 @@ def summarize(episodes: list[tuple[float, bool, list[str]]]) -> dict:
         "unique_per_episode": float(np.mean([len(set(used)) for _, _, used in episodes])),
         "episodes": len(episodes),
     }
+
+
+def eval_usage_row(stats: dict, names: list[str]) -> dict:
+    """metrics.csv columns of one evaluation's primitive usage (`summarize` output): the mean number of
+    unique primitives per episode and each primitive's calls summed over the evaluation's episodes."""
+    row = {"eval_unique_primitives": stats["unique_per_episode"]}
+    row.update({f"eval_usage_{name}": int(stats["usage"].get(name, 0)) for name in names})
+    return row
+
+
+def eval_usage_tag(column: str) -> str:
+    """TensorBoard tag of an eval usage column: eval_usage/<name>, eval_usage/unique_primitives."""
+    return "eval_usage/" + column.removeprefix("eval_usage_").removeprefix("eval_")
 
 
 def save_video(frames: list, run: Path, step: int, success: float) -> Path:

@@ -15,7 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
-from raps.agents.common import save_video, summarize, video_env_kwargs
+from raps.agents.common import eval_usage_row, eval_usage_tag, save_video, summarize, video_env_kwargs
 from raps.agents.sb3 import make_ppo, make_sac
 from raps.train import (
     Derived,
@@ -237,11 +237,15 @@ class RunCallback(BaseCallback):
         }
         for name in self.usage_names():
             row[f"usage_{name}"] = self.usage.get(name, 0)
+        if evaluated:
+            row.update(eval_usage_row(self.last_eval, self.usage_names()))
         self.metrics.append(row)
         log = self.model.logger
         for key in ("train_return", "train_success", "eval_return", "eval_success"):
             if row[key] != "":
                 log.record(f"charts/{key}", row[key])
+        for key in self.metrics.eval_usage_columns if evaluated else ():
+            log.record(eval_usage_tag(key), row[key])
         log.record("charts/low_level_steps", self.low_level_steps)
         log.record("charts/steps_per_second", step / max(self.elapsed(), 1e-9))
         log.dump(step)
@@ -292,7 +296,8 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     torch.set_num_threads(max(1, torch.get_num_threads()))
     venv = make_vec_env(cfg, derived, derived.n_envs, cfg.seed, training=True)
     eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
-    names = [p.name for p in _base_env(venv).primitives] or ["raw"]
+    # Raw control: one usage column named after the control mode (info["primitive"] says it).
+    names = [p.name for p in _base_env(venv).primitives] or [cfg.control]
     metrics = MetricsLog(run / "metrics.csv", names)
     ckpt = latest_checkpoint(run) if cfg.resume else None
     counters = None

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from raps.agents.common import save_video, summarize, video_env_kwargs
+from raps.agents.common import eval_usage_row, eval_usage_tag, save_video, summarize, video_env_kwargs
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
 from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, make_env
 
@@ -135,7 +135,8 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     env = envs[0]
     eval_env = make_env(cfg, derived, cfg.seed)
     agent = build_agent(cfg, derived, env, dcfg)
-    names = [p.name for p in env.unwrapped.primitives] or ["raw"]
+    # Raw control: one usage column named after the control mode (info["primitive"] says it).
+    names = [p.name for p in env.unwrapped.primitives] or [cfg.control]
     metrics = MetricsLog(run / "metrics.csv", names)
     replay = EpisodeReplay(cfg.seed)
     rng = np.random.default_rng(cfg.seed + 1)  # prefill actions
@@ -194,6 +195,7 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
                 "eval_success": ev["success"] if ev else "",
             }
             row.update({f"usage_{k}": usage.get(k, 0) for k in names})
+            row.update(eval_usage_row(ev, names) if ev else {})
             metrics.append(row)
             _tensorboard(writer, row, last_train, step)
             window = []
@@ -237,6 +239,9 @@ def _tensorboard(writer, row: dict, train_metrics: dict, step: int) -> None:
     for k in ("train_return", "train_success", "eval_return", "eval_success"):
         if row[k] != "":
             writer.add_scalar(f"charts/{k}", row[k], step)
+    for k, v in row.items():
+        if k.startswith("eval_usage_") or k == "eval_unique_primitives":
+            writer.add_scalar(eval_usage_tag(k), v, step)
     for k, v in train_metrics.items():
         writer.add_scalar(k, v, step)
 
