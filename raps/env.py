@@ -1,13 +1,24 @@
 """`RapsEnv`: a Gymnasium env = one suite task + its arm + the primitive library (or raw control).
 
-Info contract of `step()` (DESIGN.md section 2), defined here once:
+Info contract of `step()` (DESIGN.md section 2), defined here once. Every key is present on every step,
+with one type and shape per env and control mode whatever primitive ran, so that Gymnasium's vector envs
+(`SyncVectorEnv`, `AsyncVectorEnv`, `make_vec`) can stack infos:
 
 * ``primitive`` (str), ``primitive_index`` (int): the primitive executed (low-level control: the
   control's name, e.g. "raw", and -1);
 * ``low_level_steps`` (int): simulator-level steps actually executed by this step;
 * ``success`` (bool): task success reached at any probed low-level step of this step;
-* ``completed_tasks`` (list[str], multi-task only): subtasks completed so far this episode;
-* ``sim_unstable`` (bool, only when True): the simulator diverged; the episode is truncated.
+* ``args`` (float64 array, fixed length per env): primitives: the chosen primitive's physical args
+  first, zero-padded to the most args any primitive of the env takes; low-level control: the clipped
+  action actually applied (the action space's size);
+* ``num_args`` (int): how many leading entries of ``args`` are meaningful (``args[:num_args]``);
+* ``pos_error`` (float, m): end-effector distance to the last phase's clipped target at the end of a
+  primitive; 0.0 where a step has no position target (twists, low-level control);
+* ``sim_unstable`` (bool): the simulator diverged; the episode is then truncated;
+* ``completed_tasks`` (list[str], multi-task only): subtasks completed so far this episode, sorted.
+
+Padding is 0.0, not NaN, because Gymnasium's `check_env` compares infos with `==`, under which NaN never
+equals itself. Reset infos are empty.
 """
 
 from __future__ import annotations
@@ -23,7 +34,7 @@ from raps.primitives import ActionCodec, build_specs, execute
 from raps.render import FastRenderer
 from raps.suites.base import REWARDS, LowLevelControl, Task
 
-CONTROLS = ("primitives", "raw", "joint_velocity")
+CONTROLS = ("primitives", "raw", "joint_velocity", "vices", "dmp")
 #: Controls that only some suites offer, and which ones (for the error message).
 SUITE_CONTROLS = {"joint_velocity": "kitchen"}
 OBS_MODES = ("pixels", "state", "both")
@@ -90,11 +101,14 @@ class RapsEnv(gym.Env):
             self.codec: ActionCodec | None = ActionCodec(self.primitives)
             self.action_space = self.codec.space
             self.horizon = int(horizon or d.horizon)
+            self._info_args_size = max(spec.num_args for spec in self.primitives)
         else:
             self.primitives, self.codec = [], None
             self._low_level = task.use_low_level_control(control)
+            self.arm = task.arm  # a control may rebuild it (robosuite's VICES)
             self.action_space = self._low_level.action_space
             self.horizon = int(horizon or self._low_level.horizon)
+            self._info_args_size = int(np.prod(self.action_space.shape))
 
         pixel_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.observation_space = {
@@ -146,6 +160,8 @@ class RapsEnv(gym.Env):
         self.task.reset()
         if offset is not None:
             self._move_start(offset)
+        if self._low_level is not None and self._low_level.reset is not None:
+            self._low_level.reset()  # after the start move: VICES turns the weld off
         self._potential = self.task.potential() if self.reward_mode == "progress" else 0.0
         self._t = 0
         self._completed, self._reached = set(), set()
@@ -187,14 +203,9 @@ class RapsEnv(gym.Env):
             stop_tolerance=self.stop_tolerance,
             on_step=on_step,
         )
-        info = {
-            "primitive": name,
-            "primitive_index": index,
-            "low_level_steps": outcome.low_level_steps,
-            "success": outcome.success,
-            "args": args,
-            "pos_error": outcome.final_pos_error,
-        }
+        info = self._step_info(
+            name, index, outcome.low_level_steps, outcome.success, args, outcome.final_pos_error
+        )
         return self._finish(outcome.success, info)
 
     def _step_low_level(self, action):
@@ -207,16 +218,28 @@ class RapsEnv(gym.Env):
             raise ValueError(f"action has shape {a.shape}, expected {space.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError("action contains NaN or inf")
-        success = self._low_level.step(np.clip(a, space.low, space.high))
+        applied = np.clip(a, space.low, space.high)
+        success = bool(self._low_level.step(applied))
         if self.render_mode == "rgb_array_list" and (self._t + 1) % self.record_every == 0:
             self._record()
-        info = {
-            "primitive": self.control,
-            "primitive_index": -1,
-            "low_level_steps": self._low_level.low_level_steps,
-            "success": success,
-        }
+        info = self._step_info(
+            self.control, -1, self._low_level.low_level_steps, success, applied.ravel(), pos_error=0.0
+        )
         return self._finish(success, info)
+
+    def _step_info(self, primitive: str, index: int, low_level_steps, success, args, pos_error) -> dict:
+        """The keys every step reports, as plain Python / fixed-shape NumPy values (see the module doc)."""
+        padded = np.zeros(self._info_args_size, dtype=np.float64)
+        padded[: len(args)] = args
+        return {
+            "primitive": str(primitive),
+            "primitive_index": int(index),
+            "low_level_steps": int(low_level_steps),
+            "success": bool(success),
+            "args": padded,
+            "num_args": len(args),
+            "pos_error": float(pos_error),
+        }
 
     def _finish(self, success: bool, info: dict):
         self._t += 1
@@ -229,7 +252,7 @@ class RapsEnv(gym.Env):
             reward = float(len(newly))
             info["completed_tasks"] = sorted(self._completed)
             success = len(self._completed) == len(subtasks)
-            info["success"] = success
+            info["success"] = bool(success)
         elif self.reward_mode == "dense":
             reward = float(self.task.shaped_reward())
             if not np.isfinite(reward):  # a diverged simulation (truncated below): nothing to learn from
@@ -243,9 +266,9 @@ class RapsEnv(gym.Env):
                     self._potential = potential
         terminated = bool(success and self.terminate_on_success)
         truncated = self._t >= self.horizon
-        if self._qacc_warnings() > self._bad_qacc or not np.all(np.isfinite(self.task.data.qpos)):
-            info["sim_unstable"] = True
-            truncated = True
+        unstable = self._qacc_warnings() > self._bad_qacc or not np.all(np.isfinite(self.task.data.qpos))
+        info["sim_unstable"] = bool(unstable)
+        truncated = truncated or unstable
         if self.render_mode == "rgb_array_list":
             self._record()
         return self._observe(), reward, terminated, bool(truncated and not terminated), info
