@@ -17,6 +17,7 @@ BENCHES = (
     "robosuite-overhead",
     "robosuite-episode",
     "robosuite-scripted",
+    "sweep-overhead",
     "all",
 )
 
@@ -64,6 +65,10 @@ def _bench(args) -> int:
 
             bench = rs_bench.overhead if name == "robosuite-overhead" else rs_bench.episode
             bench(args.task or "robosuite-lift", robot=args.robot or "Panda")
+        elif name == "sweep-overhead":
+            from raps.bench import sweep_overhead
+
+            sweep_overhead.run(task=args.task or "metaworld-drawer-close", steps=args.steps)
         elif name == "dreamer-throughput":
             from raps.bench import dreamer_throughput
 
@@ -173,6 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
     bench.add_argument(
+        "--steps", type=_positive, default=1000, help="sweep-overhead: env steps of the timed trial"
+    )
+    bench.add_argument(
         "--reward",
         default="sparse",
         choices=["sparse", "dense", "progress"],
@@ -227,10 +235,79 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     plot.set_defaults(func=_plot)
+    _add_sweep_commands(sub)
     tasks = sub.add_parser("tasks", help="list the registered task ids")
     tasks.add_argument("--suite", default=None)
     tasks.set_defaults(func=_tasks)
     return parser
+
+
+def _sweep(args) -> int:
+    import os
+    import shlex
+
+    from raps.sweep.cost import dry_run_text
+    from raps.sweep.experiment import load
+    from raps.sweep.runner import SweepOptions, run_sweep
+
+    exp = load(args.file, args.scale)
+    if args.dry_run:
+        concurrency = args.max_concurrent or max(1, int((os.cpu_count() or 1) // exp.cpus))
+        print(dry_run_text(exp, concurrency=concurrency if args.address is None else None))
+        return 0
+    given = [args.file, "--scale", args.scale]
+    for flag, value in (("--address", args.address), ("--max-concurrent", args.max_concurrent)):
+        given += [flag, str(value)] if value is not None else []
+    given += ["--storage", args.storage] + (["--resume"] if args.resume else [])
+    options = SweepOptions(
+        storage=Path(args.storage),
+        address=args.address,
+        max_concurrent=args.max_concurrent,
+        resume=args.resume,
+        command=shlex.join(["raps", "sweep", *given]),
+    )
+    outcome = run_sweep(exp, options)
+    print(
+        f"sweep {outcome.directory}: {len(outcome.done)} done, {len(outcome.failed)} failed, "
+        f"{len(outcome.unfinished)} unfinished; results.csv and summary.csv written"
+    )
+    for tid, error in outcome.failed.items():
+        print(f"  failed: {tid}: {error.strip().splitlines()[0] if error.strip() else ''}", file=sys.stderr)
+    return 0 if not outcome.failed and not outcome.unfinished else 1
+
+
+def _report(args) -> int:
+    from raps.sweep.report import write_report
+
+    print(f"wrote {write_report(Path(args.sweep_dir), Path(args.out) if args.out else None)}")
+    return 0
+
+
+def _add_sweep_commands(sub) -> None:
+    sweep = sub.add_parser(
+        "sweep",
+        help="run an experiment file's grid of raps train runs on Ray Tune (local Ray or a cluster)",
+    )
+    sweep.add_argument("file", help="experiment file, e.g. experiments/metaworld-six.yaml")
+    sweep.add_argument("--scale", default="cpu", choices=["cpu", "full"], help="the file's scale")
+    sweep.add_argument(
+        "--address",
+        default=None,
+        help="join a running Ray cluster (auto, HOST:PORT or ray://HOST:PORT); default: start a local Ray",
+    )
+    sweep.add_argument("--max-concurrent", type=_positive, default=None, help="trials running at once")
+    sweep.add_argument(
+        "--storage",
+        default="sweeps",
+        help="directory of sweeps (<storage>/<name>-<scale>); on a cluster a path every node shares",
+    )
+    sweep.add_argument("--resume", action="store_true", help="continue a sweep: only unfinished trials run")
+    sweep.add_argument("--dry-run", action="store_true", help="validate, print the trials and cost, exit")
+    sweep.set_defaults(func=_sweep)
+    report = sub.add_parser("report", help="figures and REPORT.md (with the claims table) of a sweep")
+    report.add_argument("sweep_dir", help="a sweep directory (<storage>/<name>-<scale>)")
+    report.add_argument("--out", default=None, help="output directory (default: SWEEP_DIR/report)")
+    report.set_defaults(func=_report)
 
 
 def _positive(text: str) -> int:

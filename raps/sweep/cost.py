@@ -1,0 +1,155 @@
+"""What a sweep costs before it runs (`raps sweep --dry-run`): each trial's env steps (or wall-clock
+budget) over a measured training rate for its suite, algorithm, control and observations.
+
+Every rate says where it comes from. All were measured on the project's 2-core Xeon CPU (no GPU), each
+run with one torch thread while a second run shared the machine, so they are per-trial rates at one
+CPU. A trial on a GPU runs faster by a factor not measured yet: the GPU-hours below are an upper bound
+(trial hours at the CPU rate times the trial's GPU share). Add a GPU row here once one is measured."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from raps.sweep.experiment import Experiment, Trial
+
+
+@dataclass(frozen=True)
+class Rate:
+    steps_per_s: float
+    source: str
+
+
+BENCH = "docs/benchmarks.md"
+#: (suite, algo, control, obs) -> measured (or derived, as stated) env steps per second of one trial.
+RATES: dict[tuple[str, str, str, str], Rate] = {
+    ("metaworld", "sac", "primitives", "state"): Rate(
+        25.0,
+        f"{BENCH}, 'Learning: SAC primitives vs raw from state, dense reward' (2026-12-14): "
+        "21,965-23,570 env steps in 15 min",
+    ),
+    ("metaworld", "sac", "raw", "state"): Rate(
+        47.0, f"{BENCH}, same runs: 39,500-45,500 raw env steps in 15 min"
+    ),
+    ("kitchen", "sac", "primitives", "state"): Rate(
+        23.0, "DESIGN.md section 4 (2026-12-15): SAC from state on kitchen-microwave, ~23 env steps/s"
+    ),
+    ("kitchen", "sac", "raw", "state"): Rate(
+        37.0, "DESIGN.md section 4 (2026-12-15): same, raw 7-D actions, ~37/s"
+    ),
+    ("robosuite", "sac", "primitives", "state"): Rate(
+        1.0,
+        "README known limits: robosuite Door, 0.3-2.3 s per primitive on this CPU (Lift: 0.67 s, "
+        f"{BENCH} 'Episode cost ... robosuite-lift')",
+    ),
+    ("robosuite", "sac", "raw", "state"): Rate(
+        20.0,
+        f"derived: {BENCH} robosuite-lift raw episode 13.8 s / 500 steps + SAC's ~21 ms update per step "
+        "(Meta-World raw rate above)",
+    ),
+    ("metaworld", "dreamer", "primitives", "state"): Rate(
+        1.4,
+        f"{BENCH}, 'Dreamer over primitives from state, one update per env step' (2026-12-14): "
+        "900 env steps in 11 min",
+    ),
+    ("metaworld", "dreamer", "primitives", "pixels"): Rate(
+        0.28,
+        f"{BENCH}, 'Dreamer from 64x64 pixels over primitives learns drawer-close in 47 minutes' "
+        "(2026-12-14): 800 env steps in 47 min, shared CPU",
+    ),
+    ("metaworld", "dreamer", "raw", "pixels"): Rate(
+        0.7,
+        f"derived: {BENCH} 'Dreamer update throughput (pixels)' 50x50 batch 4.6 s + behaviour 2.4 s per "
+        "update, one update per 5 raw env steps",
+    ),
+    ("metaworld", "dreamer", "raw", "state"): Rate(
+        2.0,
+        f"derived: {BENCH} 'Dreamer update throughput (state)' 50x50 batch 0.21 s + behaviour 2.33 s per "
+        "update, one update per 5 raw env steps",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class TrialCost:
+    trial: Trial
+    env_steps: int
+    seconds: float | None
+    """None: no rate for this kind of trial."""
+    budget: str
+    source: str
+
+
+def suite_of(task: str) -> str:
+    return task.split("-", 1)[0]
+
+
+def rate_for(suite: str, algo: str, control: str, obs: str) -> Rate | None:
+    """The measured rate, else the same algorithm / control / observations on another suite (flagged)."""
+    exact = RATES.get((suite, algo, control, obs))
+    if exact is not None:
+        return exact
+    for (other, a, c, o), rate in RATES.items():
+        if (a, c, o) == (algo, control, obs):
+            return Rate(rate.steps_per_s, f"{suite} not measured: {other}'s rate ({rate.source})")
+    return None
+
+
+def trial_cost(trial: Trial) -> TrialCost:
+    from raps.sweep.fields import build_config
+
+    cfg = build_config(trial.overrides)
+    rate = rate_for(suite_of(cfg.task), cfg.algo, cfg.control, cfg.obs)
+    budget = f"{cfg.total_steps:,} steps" + (
+        f" or {cfg.max_minutes:g} min" if cfg.max_minutes is not None else ""
+    )
+    if rate is None:
+        return TrialCost(
+            trial, cfg.total_steps, None, budget, f"no measured rate for {cfg.algo} {cfg.control} {cfg.obs}"
+        )
+    seconds = cfg.total_steps / rate.steps_per_s
+    if cfg.max_minutes is not None:
+        seconds = min(seconds, 60.0 * cfg.max_minutes)
+    return TrialCost(trial, cfg.total_steps, seconds, budget, f"{rate.steps_per_s:g} steps/s: {rate.source}")
+
+
+def estimate(exp: Experiment) -> tuple[list[TrialCost], dict]:
+    costs = [trial_cost(t) for t in exp.trials()]
+    known = [c.seconds for c in costs if c.seconds is not None]
+    hours = sum(known) / 3600.0
+    totals = {
+        "trials": len(costs),
+        "unknown": len(costs) - len(known),
+        "trial_hours": hours,
+        "cpu_hours": hours * exp.cpus,
+        "gpu_hours": hours * exp.gpus,
+    }
+    return costs, totals
+
+
+def dry_run_text(exp: Experiment, concurrency: int | None = None) -> str:
+    """The trials and their estimated cost, as `raps sweep --dry-run` prints them."""
+    costs, totals = estimate(exp)
+    lines = [
+        f"experiment {exp.name}, scale {exp.scale}: {len(costs)} trials over "
+        f"{', '.join(exp.axes) or 'no axes'}; per trial {exp.cpus:g} CPU, {exp.gpus:g} GPU; "
+        f"{exp.max_failures} retries",
+        "",
+        f"{'trial':<60} {'budget':<24} {'est. h':>7}",
+    ]
+    for c in costs:
+        hours = "?" if c.seconds is None else f"{c.seconds / 3600:.2f}"
+        lines.append(f"{c.trial.id:<60} {c.budget:<24} {hours:>7}")
+    lines += ["", "rates used (env steps/s of one trial on one CPU):"]
+    for source in sorted({c.source for c in costs}):
+        lines.append(f"  - {source}")
+    unknown = f" (+ {totals['unknown']} trials with no measured rate)" if totals["unknown"] else ""
+    lines += [
+        "",
+        f"estimate: {totals['trial_hours']:.1f} trial-hours{unknown}: {totals['cpu_hours']:.1f} CPU-hours, "
+        f"{totals['gpu_hours']:.1f} GPU-hours (at the CPU rates: an upper bound for GPU trials)",
+    ]
+    if concurrency:
+        lines.append(
+            f"with {concurrency} trials at a time: ~{totals['trial_hours'] / concurrency:.1f} h of wall-clock"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,348 @@
+"""Experiment files (`experiments/*.yaml`): a grid of `raps train` runs at a named scale.
+
+```yaml
+name: metaworld-six                 # the sweep's directory name
+description: ...
+base: {algo: sac, reward: sparse}   # any raps train field by dotted name (sac.batch_size, dummy, ...)
+grid:                               # axes; their product is the trials (any field)
+  task: [metaworld-drawer-close, metaworld-sweep-into]
+  control: [primitives, raw]
+  seed: [0, 1, 2]
+when:                               # settings for some trials, applied in order
+  - if: {control: raw}
+    set: {eval_every: 5000}
+resources: {cpus: 1, gpus: 0}       # per trial; gpus may be a fraction
+max_failures: 1                     # retries of a failed trial
+replicates: [seed]                  # axes that summary.csv and the report average over
+evaluations:                        # after training: `raps eval` runs (e.g. on another arm)
+  - {name: on-ur5e, robot: UR5e, episodes: 20, seed: 1000}
+claims: [...]                       # see raps.sweep.claims
+scales:                             # named scales merged over the top level: `cpu` and `full`
+  cpu: {base: {obs: state, max_minutes: 15}, grid: {seed: [0, 1, 2]}}
+  full: {base: {obs: pixels, total_steps: 1200000}, resources: {cpus: 4, gpus: 0.5}}
+```
+Everything is checked before anything runs: an unknown field, task or value is a ValueError that names
+the allowed ones, and every trial's config goes through `raps train`'s own validation and a round trip
+through its command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import itertools
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from raps.sweep import fields
+
+SCALES = ("cpu", "full")
+TOP_KEYS = (
+    "name", "description", "base", "grid", "when", "resources", "max_failures", "replicates",
+    "evaluations", "claims", "scales",
+)  # fmt: skip
+SCALE_KEYS = ("description", "base", "grid", "when", "resources", "max_failures", "evaluations")
+RESOURCE_KEYS = ("cpus", "gpus")
+EVAL_KEYS = ("name", "task", "robot", "seed", "episodes", "checkpoint")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A `raps eval` run on a trial's final policy, e.g. zero-shot on another arm."""
+
+    name: str
+    episodes: int = 20
+    task: str | None = None
+    robot: str | None = None
+    seed: int | None = None
+    checkpoint: str = "latest"
+
+    def argv(self, run: Path) -> list[str]:
+        out = ["--run", str(run), "--episodes", str(self.episodes), "--checkpoint", self.checkpoint]
+        for flag, value in (("--task", self.task), ("--robot", self.robot), ("--seed", self.seed)):
+            if value is not None:
+                out += [flag, str(value)]
+        return out
+
+    def output(self, run: Path, trained_task: str) -> Path:
+        """The file `raps eval` writes for these settings (its naming, raps/evaluate.py)."""
+        suffix = (f"_{self.robot}" if self.robot else "") + (
+            f"_seed{self.seed}" if self.seed is not None else ""
+        )
+        suffix += "_best" if self.checkpoint == "best" else ""
+        return run / f"eval_{self.task or trained_task}{suffix}.json"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One run of the grid: one ordinary `raps train` run directory."""
+
+    id: str
+    params: dict[str, Any]
+    """The grid axes' values (dotted name -> value)."""
+    overrides: dict[str, Any]
+    """Every field the trial sets: base, then the axes, then matching `when` rules."""
+    argv: list[str]
+    cpus: float
+    gpus: float
+    evaluations: tuple[Evaluation, ...] = ()
+
+    def command(self, run_dir: Path | str) -> list[str]:
+        """The `raps train` command of this trial (without --resume)."""
+        return ["raps", "train", *self.argv, "--run-dir", str(run_dir), "--no-progress"]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An experiment file resolved at one scale."""
+
+    name: str
+    scale: str
+    description: str
+    base: dict[str, Any]
+    grid: dict[str, list[Any]]
+    when: list[dict[str, dict[str, Any]]]
+    cpus: float
+    gpus: float
+    max_failures: int
+    replicates: tuple[str, ...]
+    evaluations: tuple[Evaluation, ...]
+    claims: list[dict] = field(default_factory=list)
+    source: str = ""
+    """The file's text, kept with the sweep."""
+
+    @property
+    def axes(self) -> list[str]:
+        return list(self.grid)
+
+    def fingerprint(self) -> str:
+        """Changes whenever the trials would: what `--resume` checks against the sweep it continues."""
+        data = [(t.id, t.overrides, [dataclasses.asdict(e) for e in t.evaluations]) for t in self.trials()]
+        return hashlib.sha256(json.dumps(data, default=fields.plain, sort_keys=True).encode()).hexdigest()
+
+    def trials(self) -> list[Trial]:
+        """The grid's trials, each validated (computed once)."""
+        return self._trials
+
+    @functools.cached_property
+    def _trials(self) -> list[Trial]:
+        return _expand(self)
+
+
+def _merge(name: str, top: dict, scale: dict) -> dict:
+    for key, value in scale.items():
+        if key not in top:
+            top[key] = value
+        elif key in ("base", "grid", "resources"):
+            _mapping(value, f"{name}: scales.{key}")
+            top[key] = {**_mapping(top[key], f"{name}: {key}"), **value}
+        elif key in ("when",):
+            top[key] = list(top[key] or []) + list(value or [])
+        else:
+            top[key] = value
+    return top
+
+
+def _mapping(value, where: str) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping, got {value!r}")
+    return value
+
+
+def _unknown_keys(data: dict, allowed: tuple[str, ...], where: str) -> None:
+    unknown = [k for k in data if k not in allowed]
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed keys: {list(allowed)}")
+
+
+def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -> Experiment:
+    """An experiment (a mapping as read from YAML) resolved at `scale`."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: an experiment file is a mapping, got {type(data).__name__}")
+    _unknown_keys(data, TOP_KEYS, where)
+    name = data.get("name")
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"{where}: name must be a word of letters, digits, '.', '_', '-', got {name!r}")
+    scales = _mapping(data.get("scales"), f"{where}: scales")
+    if scale not in SCALES:
+        raise ValueError(f"scale {scale!r} is not allowed; choose one of {list(SCALES)}")
+    unknown = [s for s in scales if s not in SCALES]
+    if unknown:
+        raise ValueError(f"{where}: unknown scale(s) {unknown}; scales: {list(SCALES)}")
+    if scale not in scales:
+        raise ValueError(f"{where} has no {scale!r} scale; it defines {list(scales)}")
+    scale_data = _mapping(scales[scale], f"{where}: scales.{scale}")
+    _unknown_keys(scale_data, SCALE_KEYS, f"{where}: scales.{scale}")
+    merged = _merge(where, {k: v for k, v in data.items() if k != "scales"}, scale_data)
+    base = {k: fields.check_value(k, v) for k, v in _mapping(merged.get("base"), f"{where}: base").items()}
+    grid = _grid(_mapping(merged.get("grid"), f"{where}: grid"), base, where)
+    cpus, gpus = _resources(_mapping(merged.get("resources"), f"{where}: resources"), where)
+    max_failures = merged.get("max_failures", 1)
+    if not isinstance(max_failures, int) or isinstance(max_failures, bool) or max_failures < 0:
+        raise ValueError(f"{where}: max_failures must be an integer >= 0, got {max_failures!r}")
+    replicates = tuple(merged.get("replicates", ["seed"]))
+    for axis in replicates:
+        if axis not in grid:
+            raise ValueError(f"{where}: replicate axis {axis!r} is not a grid axis; axes: {list(grid)}")
+    experiment = Experiment(
+        name=name,
+        scale=scale,
+        description=str(merged.get("description") or ""),
+        base=base,
+        grid=grid,
+        when=_rules(merged.get("when") or [], grid, where),
+        cpus=cpus,
+        gpus=gpus,
+        max_failures=max_failures,
+        replicates=replicates,
+        evaluations=_evaluations(merged.get("evaluations") or [], where),
+        claims=list(merged.get("claims") or []),
+        source=source,
+    )
+    from raps.sweep.claims import check_claims
+
+    check_claims(experiment)
+    return experiment
+
+
+def load(path: str | Path, scale: str) -> Experiment:
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"experiment file {path} does not exist")
+    text = path.read_text()
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path} is not valid YAML: {e}") from None
+    return parse(data, scale, source=text, where=str(path))
+
+
+def _grid(grid: dict, base: dict, where: str) -> dict[str, list]:
+    import raps
+
+    out = {}
+    for axis, values in grid.items():
+        if axis in base:
+            raise ValueError(f"{where}: {axis!r} is both a base field and a grid axis; keep one")
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"{where}: grid axis {axis!r} needs a non-empty list of values, got {values!r}")
+        checked = [fields.check_value(axis, v) for v in values]
+        if len({json.dumps(fields.plain(v)) for v in checked}) < len(checked):
+            raise ValueError(f"{where}: grid axis {axis!r} repeats a value: {values}")
+        out[axis] = checked
+    tasks = out.get("task", [base.get("task", fields.train_fields()["task"].default)])
+    known = raps.list_tasks()
+    unknown = [t for t in tasks if t not in known]
+    if unknown:
+        raise ValueError(f"{where}: unknown task(s) {unknown}; registered tasks: {known}")
+    return out
+
+
+def _resources(resources: dict, where: str) -> tuple[float, float]:
+    _unknown_keys(resources, RESOURCE_KEYS, f"{where}: resources")
+    cpus, gpus = resources.get("cpus", 1), resources.get("gpus", 0)
+    for key, value, low in (("cpus", cpus, 0.0), ("gpus", gpus, -1e-12)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > low:
+            bound = "> 0" if key == "cpus" else ">= 0"
+            raise ValueError(f"{where}: resources.{key} must be a number {bound}, got {value!r}")
+    return float(cpus), float(gpus)
+
+
+def _rules(rules, grid: dict, where: str) -> list[dict[str, dict[str, Any]]]:
+    if not isinstance(rules, list):
+        raise ValueError(f"{where}: when must be a list of {{if: {{axis: value}}, set: {{field: value}}}}")
+    out = []
+    for i, rule in enumerate(rules):
+        rule = _mapping(rule, f"{where}: when[{i}]")
+        _unknown_keys(rule, ("if", "set"), f"{where}: when[{i}]")
+        condition = _mapping(rule.get("if"), f"{where}: when[{i}].if")
+        for axis, value in condition.items():
+            if axis not in grid:
+                raise ValueError(f"{where}: when[{i}].if names {axis!r}, not a grid axis; axes: {list(grid)}")
+            value = fields.check_value(axis, value)
+            if value not in grid[axis]:
+                raise ValueError(f"{where}: when[{i}].if: {axis}={value!r} is not in the grid: {grid[axis]}")
+            condition[axis] = value
+        settings = {}
+        for name, value in _mapping(rule.get("set"), f"{where}: when[{i}].set").items():
+            if name in grid:
+                raise ValueError(f"{where}: when[{i}].set changes grid axis {name!r}; axes name the trials")
+            settings[name] = fields.check_value(name, value)
+        out.append({"if": condition, "set": settings})
+    return out
+
+
+def _evaluations(items, where: str) -> tuple[Evaluation, ...]:
+    import typing
+
+    from raps.evaluate import EvalConfig
+
+    types = typing.get_type_hints(EvalConfig)
+    out, names = [], set()
+    for i, item in enumerate(items if isinstance(items, list) else [items]):
+        item = dict(_mapping(item, f"{where}: evaluations[{i}]"))
+        _unknown_keys(item, EVAL_KEYS, f"{where}: evaluations[{i}]")
+        name = item.pop("name", None)
+        if not isinstance(name, str) or not _NAME.match(name) or name in names:
+            raise ValueError(
+                f"{where}: evaluations[{i}] needs a unique name (letters, digits, -), got {name!r}"
+            )
+        names.add(name)
+        values = {k: fields.coerce(v, types[k], f"evaluations[{i}].{k}") for k, v in item.items()}
+        if values.get("episodes", 1) < 1:
+            raise ValueError(f"{where}: evaluations[{i}].episodes must be a positive integer")
+        out.append(Evaluation(name=name, **values))
+    return tuple(out)
+
+
+def _label(axis: str, value) -> str:
+    if axis == "seed":
+        return f"s{value}"
+    if axis == "task_seed":
+        return f"t{value}"
+    if axis in ("task", "control", "algo", "obs", "reward", "robot", "dummy"):
+        return str(value)
+    text = ",".join(map(str, value)) if isinstance(value, (tuple, list)) else str(value)
+    return f"{axis.split('.')[-1]}-{text}"
+
+
+def trial_id(params: dict[str, Any], overrides: dict[str, Any], evaluations=()) -> str:
+    """Readable and deterministic: the axis values, then a hash of everything the trial sets, so that a
+    resumed sweep finds the same run directories and a changed setting never reuses an old one."""
+    readable = "_".join(re.sub(r"[^A-Za-z0-9.,-]+", "-", _label(a, v)) for a, v in params.items())
+    payload = json.dumps(
+        [overrides, [dataclasses.asdict(e) for e in evaluations]], default=fields.plain, sort_keys=True
+    )
+    digest = hashlib.sha1(payload.encode()).hexdigest()[:8]
+    return f"{readable[:90]}_{digest}" if readable else digest
+
+
+def _expand(exp: Experiment) -> list[Trial]:
+    from raps.train import validate
+
+    trials = []
+    for values in itertools.product(*exp.grid.values()):
+        params = dict(zip(exp.grid, values))
+        overrides = {**exp.base, **params}
+        for rule in exp.when:
+            if all(params[a] == v for a, v in rule["if"].items()):
+                overrides.update(rule["set"])
+        tid = trial_id(params, overrides, exp.evaluations)
+        cfg = fields.build_config(overrides)
+        try:
+            validate(cfg)
+        except ValueError as e:
+            raise ValueError(f"trial {tid}: {e}") from None
+        argv = fields.to_argv(overrides)
+        if fields.parse_argv(argv) != cfg:  # the command must mean exactly this config
+            raise ValueError(f"trial {tid}: `raps train {' '.join(argv)}` does not reproduce its config")
+        trials.append(Trial(tid, params, overrides, argv, exp.cpus, exp.gpus, exp.evaluations))
+    return trials

@@ -1,0 +1,412 @@
+"""`raps report SWEEP_DIR`: the paper's kinds of figure and a REPORT.md from any sweep.
+
+Figures (PNG, in the output directory): eval success vs env steps, vs wall-clock and vs gradient
+updates (`curves_<x>.png`: one panel per task, one line per value of the axes that are neither the task
+nor a replicate, e.g. control, algo, dummy, primitive_set: mean +- std band over the replicates);
+the evaluation policy's primitive usage over training (`usage_<line>.png`, share of each primitive's
+calls, all tasks averaged and per task) and its unique primitives per episode (`unique_primitives.png`),
+when the runs log `eval_usage_*` / `eval_unique_primitives`; final success per task as bars
+(`final_success.png`, for many tasks the 50-task Meta-World figure). REPORT.md has the summary table,
+the failed trials with their errors, the exact commands, the machine and nodes, and the claims table.
+
+Curves over seeds are averaged on a common grid up to the shortest seed's last point (linear
+interpolation between logged evaluations), so that a band never extrapolates a seed."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from raps.sweep import results as tables
+from raps.sweep.results import TrialRecord, param_text
+
+X_LABELS = {"env_steps": "environment steps", "wall_time": "wall-clock (s)", "updates": "gradient updates"}
+GRID_POINTS = 40
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def layout(sweep: dict) -> tuple[str | None, list[str]]:
+    """The panel axis (task, if an axis) and the line axes (every other axis but the replicates)."""
+    axes = sweep["axes"]
+    panel = "task" if "task" in axes else None
+    lines = [a for a in axes if a != panel and a not in sweep.get("replicates", ["seed"])]
+    return panel, lines
+
+
+def line_label(params: dict, lines: list[str]) -> str:
+    if not lines:
+        return "all"
+    return ", ".join(
+        param_text(params.get(a)) if len(lines) < 3 else f"{a}={param_text(params.get(a))}" for a in lines
+    )
+
+
+def _series(record: TrialRecord, x: str, y: str) -> tuple[list[float], list[float]]:
+    xs, ys = [], []
+    for row in record.rows:
+        try:
+            xv, yv = float(row[x]), float(row[y])
+        except (KeyError, TypeError, ValueError):
+            continue
+        xs.append(xv)
+        ys.append(yv)
+    return xs, ys
+
+
+def band(series: list[tuple[list[float], list[float]]]):
+    """Mean and std over seeds on a common x grid (up to the shortest seed's last x)."""
+    import numpy as np
+
+    series = [(x, y) for x, y in series if x]
+    if not series:
+        return None
+    if len(series) == 1:
+        x, y = series[0]
+        return np.asarray(x), np.asarray(y), np.zeros(len(y))
+    end = min(x[-1] for x, _ in series)
+    start = max(x[0] for x, _ in series)
+    if end <= start:
+        grid = np.asarray([end])
+    else:
+        grid = np.linspace(start, end, GRID_POINTS)
+    values = np.stack([np.interp(grid, x, y) for x, y in series])
+    return grid, values.mean(0), values.std(0, ddof=1)
+
+
+def _panels(records: list[TrialRecord], panel: str | None) -> dict[str, list[TrialRecord]]:
+    out: dict[str, list[TrialRecord]] = {}
+    for r in records:
+        out.setdefault(param_text(r.params.get(panel)) if panel else "all", []).append(r)
+    return out
+
+
+def _figure(n: int, width: float = 3.4, height: float = 2.7):
+    plt = _plt()
+    cols = min(n, 8 if n > 20 else 5)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False, sharey=True)
+    flat = list(axes.flat)
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return plt, fig, flat[:n]
+
+
+def _colors(labels: list[str]) -> dict[str, str]:
+    palette = [f"C{i}" for i in range(10)]
+    return {label: palette[i % 10] for i, label in enumerate(labels)}
+
+
+def _save(plt, fig, path: Path, title: str) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _plot_lines(ax, groups: dict[str, list[TrialRecord]], x: str, y: str, colors: dict) -> bool:
+    drew = False
+    for label, members in groups.items():
+        result = band([_series(r, x, y) for r in members])
+        if result is None:
+            continue
+        grid, mean, std = result
+        ax.plot(grid, mean, color=colors[label], label=f"{label} (n={len(members)})")
+        ax.fill_between(grid, mean - std, mean + std, color=colors[label], alpha=0.2)
+        drew = True
+    return drew
+
+
+def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[TrialRecord]]:
+    out: dict[str, list[TrialRecord]] = {}
+    for r in records:
+        out.setdefault(line_label(r.params, lines), []).append(r)
+    return out
+
+
+def plot_curves(sweep: dict, records: list[TrialRecord], out: Path, y: str = "eval_success") -> list[Path]:
+    panel, lines = layout(sweep)
+    panels = _panels(records, panel)
+    colors = _colors(sorted(_by_line(records, lines)))
+    paths = []
+    for x, xlabel in X_LABELS.items():
+        plt, fig, axes = _figure(len(panels))
+        for ax, (name, members) in zip(axes, panels.items()):
+            _plot_lines(ax, _by_line(members, lines), x, y, colors)
+            ax.set_title(name, fontsize=9)
+            ax.set_xlabel(xlabel)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel(y.replace("_", " "))
+        axes[0].legend(fontsize=7)
+        paths.append(
+            _save(plt, fig, out / f"curves_{x}.png", f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}")
+        )
+    return paths
+
+
+def _usage_columns(records: list[TrialRecord]) -> list[str]:
+    seen: list[str] = []
+    for r in records:
+        for row in r.rows[:1]:
+            seen += [
+                c for c in row if c.startswith("eval_usage_") and c != "eval_usage_raw" and c not in seen
+            ]
+    return seen
+
+
+def _share_series(record: TrialRecord, columns: list[str], column: str) -> tuple[list[float], list[float]]:
+    xs, ys = [], []
+    for row in record.rows:
+        try:
+            counts = {c: float(row[c]) for c in columns if row.get(c, "") != ""}
+        except ValueError:
+            continue
+        total = sum(counts.values())
+        if total > 0 and column in counts:
+            xs.append(float(row["env_steps"]))
+            ys.append(counts[column] / total)
+    return xs, ys
+
+
+def plot_usage(sweep: dict, records: list[TrialRecord], out: Path) -> list[Path]:
+    """Share of the evaluation policy's calls per primitive vs env steps, one figure per line value."""
+    panel, lines = layout(sweep)
+    paths = []
+    for label, members in _by_line(records, lines).items():
+        columns = _usage_columns(members)
+        if not columns:
+            continue
+        panels = {"all tasks": members, **_panels(members, panel)} if panel else {"all": members}
+        names = [c.removeprefix("eval_usage_") for c in columns]
+        colors = _colors(names)
+        plt, fig, axes = _figure(len(panels))
+        for ax, (name, group) in zip(axes, panels.items()):
+            for column, primitive in zip(columns, names):
+                result = band([_share_series(r, columns, column) for r in group])
+                if result is not None:
+                    ax.plot(result[0], result[1], color=colors[primitive], label=primitive)
+            ax.set_title(name, fontsize=9)
+            ax.set_xlabel("environment steps")
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel("share of eval calls")
+        axes[0].legend(fontsize=6)
+        slug = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in label)
+        paths.append(
+            _save(
+                plt, fig, out / f"usage_{slug}.png", f"{sweep['name']}: evaluation primitive usage, {label}"
+            )
+        )
+    return paths
+
+
+def plot_unique(sweep: dict, records: list[TrialRecord], out: Path) -> Path | None:
+    panel, lines = layout(sweep)
+    with_usage = [r for r in records if r.rows and r.rows[0].get("eval_unique_primitives") is not None]
+    with_usage = [r for r in with_usage if _usage_columns([r])]
+    if not with_usage:
+        return None
+    panels = {"all tasks": with_usage, **_panels(with_usage, panel)} if panel else {"all": with_usage}
+    colors = _colors(sorted(_by_line(with_usage, lines)))
+    plt, fig, axes = _figure(len(panels))
+    for ax, (name, group) in zip(axes, panels.items()):
+        _plot_lines(ax, _by_line(group, lines), "env_steps", "eval_unique_primitives", colors)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("unique primitives / episode")
+    axes[0].legend(fontsize=7)
+    return _save(
+        plt, fig, out / "unique_primitives.png", f"{sweep['name']}: unique primitives per eval episode"
+    )
+
+
+def plot_final_bars(sweep: dict, records: list[TrialRecord], out: Path) -> Path:
+    import numpy as np
+
+    panel, lines = layout(sweep)
+    done = [r for r in records if r.status == "done"]
+    tasks = list(_panels(done, panel)) or ["all"]
+    labels = sorted(_by_line(done, lines))
+    colors = _colors(labels)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.35 * len(tasks) * max(1, len(labels))), 4.0))
+    width = 0.8 / max(1, len(labels))
+    for j, label in enumerate(labels):
+        means, stds = [], []
+        for task in tasks:
+            values = [
+                tables.trial_metrics(r).get("final_success", math.nan)
+                for r in done
+                if line_label(r.params, lines) == label
+                and (not panel or param_text(r.params.get(panel)) == task)
+            ]
+            values = [v for v in values if not math.isnan(v)]
+            mean, std = tables.mean_std(values) if values else (math.nan, None)
+            means.append(mean)
+            stds.append(std or 0.0)
+        positions = np.arange(len(tasks)) + (j - (len(labels) - 1) / 2) * width
+        ax.bar(positions, means, width, yerr=stds, color=colors[label], label=label, capsize=2)
+    ax.set_xticks(np.arange(len(tasks)))
+    ax.set_xticklabels([t.split("-", 1)[-1] for t in tasks], rotation=75 if len(tasks) > 8 else 0, fontsize=7)
+    ax.set_ylabel("final eval success")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7)
+    return _save(
+        plt, fig, out / "final_success.png", f"{sweep['name']} ({sweep['scale']}): final success per task"
+    )
+
+
+def _experiment(directory: Path, sweep: dict):
+    """The sweep's experiment (for its claims), or None with the reason."""
+    from raps.sweep.experiment import parse
+
+    try:
+        import yaml
+
+        return parse(yaml.safe_load((directory / "experiment.yaml").read_text()), sweep["scale"]), ""
+    except (OSError, ValueError) as e:
+        return None, f"the experiment file could not be read back ({e}); claims not evaluated"
+
+
+def _md_table(columns: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    out += [
+        "| " + " | ".join(str(c).replace("|", "\\|").replace("\n", " ") for c in row) + " |" for row in rows
+    ]
+    return out
+
+
+def _pm(row: dict, name: str) -> str:
+    mean, std = row.get(f"{name}_mean", ""), row.get(f"{name}_std", "")
+    if mean == "":
+        return "-"
+    return f"{float(mean):.2f}" + (f" +- {float(std):.2f}" if std != "" else "")
+
+
+def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    columns, rows = tables.summary_rows(sweep, records)
+    cell_axes = columns[: columns.index("trials")]
+    head = [*cell_axes, "seeds", "failures", "final success", "best success", "env steps to 0.5", "to 0.9"]
+    body = []
+    for r in rows:
+        reach = []
+        for thr in tables.THRESHOLDS:
+            mean = r.get(f"env_steps_to_{thr}_mean", "")
+            reach.append(
+                f"{float(mean):.0f} ({r[f'reached_{thr}']})" if mean != "" else f"- ({r[f'reached_{thr}']})"
+            )
+        body.append(
+            [
+                *(r[a] for a in cell_axes),
+                r["trials"],
+                r["failures"],
+                _pm(r, "final_success"),
+                _pm(r, "best_success"),
+                *reach,
+            ]
+        )
+    return ["## Summary (summary.csv)", "", *_md_table(head, body), ""]
+
+
+def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    out = ["## Machine", ""]
+    for inv in sweep.get("invocations", []):
+        cluster = inv.get("cluster", {})
+        nodes = cluster.get("nodes", [])
+        where = "local Ray" if not inv.get("address") else f"Ray cluster at {inv['address']}"
+        out.append(
+            f"- {inv.get('time', '')}: driver {inv.get('driver', {}).get('host', '')} "
+            f"({inv.get('driver', {}).get('machine', '')}), {where}, Ray {cluster.get('ray', '')}, "
+            f"{len(nodes)} node(s)"
+        )
+        for n in nodes:
+            ran = sum(1 for r in records if r.node_id == n["node_id"])
+            out.append(
+                f"  - node {n['host']} {n['ip']} ({n['node_id'][:8]}): {n['cpus']:g} CPUs, "
+                f"{n['gpus']:g} GPUs, {ran} trial(s)"
+            )
+    return out + [""]
+
+
+def _commands_section(sweep: dict) -> list[str]:
+    import shlex
+
+    out = ["## Commands", ""]
+    for inv in sweep.get("invocations", []):
+        out.append(f"- `{inv.get('command') or '(programmatic)'}` ({inv.get('time', '')})")
+    out += ["", "<details><summary>The raps train command of every trial</summary>", "", "```"]
+    out += [shlex.join(spec["command"]) for spec in sweep["trials"].values()]
+    return out + ["```", "", "</details>", ""]
+
+
+def _claims_section(directory: Path, sweep: dict, records: list[TrialRecord]) -> list[str]:
+    from raps.sweep.claims import evaluate_claims
+
+    exp, problem = _experiment(directory, sweep)
+    out = ["## Claims", ""]
+    if exp is None:
+        return out + [problem, ""]
+    if not exp.claims:
+        return out + ["The experiment file lists no claims.", ""]
+    results = evaluate_claims(exp.claims, exp.axes, exp.grid, records)
+    rows = [[r.claim, f"`{r.test}`", r.measured, r.holds] for r in results]
+    return out + [
+        f"At the `{sweep['scale']}` scale:",
+        "",
+        *_md_table(["claim", "test", "measured", "holds"], rows),
+        "",
+    ]
+
+
+def _failures_section(records: list[TrialRecord]) -> list[str]:
+    counts = {s: sum(r.status == s for r in records) for s in ("done", "failed", "unfinished", "pending")}
+    out = [
+        "## Trials",
+        "",
+        ", ".join(f"{n} {s}" for s, n in counts.items() if n) + f" of {len(records)}.",
+        "",
+    ]
+    failed = [r for r in records if r.status in ("failed", "unfinished")]
+    if failed:
+        rows = [
+            [r.id, r.status, r.launches, (r.error.strip().splitlines() or [""])[-1][:200]] for r in failed
+        ]
+        out += _md_table(["trial", "status", "launches", "last error line"], rows) + [""]
+    return out
+
+
+def write_report(directory: Path, out: Path | None = None) -> Path:
+    """Figures and REPORT.md for a sweep directory (results.csv / summary.csv are refreshed first)."""
+    directory = Path(directory)
+    if (directory / "runs").is_dir():
+        tables.write_results(directory)
+    sweep, records = tables.load_records(directory)
+    out = Path(out) if out is not None else directory / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    figures = plot_curves(sweep, records, out)
+    usage = plot_usage(sweep, records, out)
+    unique = plot_unique(sweep, records, out)
+    figures += usage + ([unique] if unique else []) + [plot_final_bars(sweep, records, out)]
+    lines = [f"# Sweep {sweep['name']} ({sweep['scale']} scale)", ""]
+    lines += (
+        _failures_section(records)
+        + _summary_section(sweep, records)
+        + _claims_section(directory, sweep, records)
+    )
+    lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
+    if not usage:
+        lines.append(
+            "\nNo primitive-usage figures: the runs log no `eval_usage_*` columns (or only raw control)."
+        )
+    lines += [""] + _commands_section(sweep) + _machine_section(sweep, records)
+    report = out / "REPORT.md"
+    report.write_text("\n".join(lines) + "\n")
+    return report

@@ -1,0 +1,242 @@
+"""A sweep's tables, read from its run directories (the source of truth, not Tune's copies):
+
+- `results.csv`: tidy, one row per trial x metrics.csv row: the trial's id, status, error, node, its
+  grid parameters, then every metric `raps train` logged (wall-clock included; a metric a trial does
+  not log is blank).
+- `summary.csv`: one row per cell (the grid without the replicate axes, e.g. seeds): trials, failures,
+  final and best eval success mean and std over the replicates, the env steps / wall-clock / updates at
+  which each first reached eval success 0.5 and 0.9 (mean and std over those that did, and how many did),
+  the budget used, and the success of each post-training evaluation.
+
+Standard deviations are sample deviations (n - 1); blank for a single value."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from raps.sweep import trial as trial_files
+
+#: Columns that differ between two runs of the same sweep even when every trial is reproduced exactly.
+VOLATILE_COLUMNS = ("wall_time", "node_id", "node_ip")
+THRESHOLDS = (0.5, 0.9)
+X_AXES = ("env_steps", "wall_time", "updates")
+
+
+@dataclass
+class TrialRecord:
+    id: str
+    params: dict
+    status: str
+    """done, failed (its attempts ran out, or it failed and the sweep stopped), unfinished, pending."""
+    error: str = ""
+    launches: int = 0
+    node_id: str = ""
+    node_ip: str = ""
+    rows: list[dict] = field(default_factory=list)
+    evaluations: dict = field(default_factory=dict)
+
+
+def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
+    directory = Path(directory)
+    sweep = trial_files.read_json(directory / "sweep.json")
+    if sweep is None:
+        raise ValueError(f"{directory} is not a sweep directory (no sweep.json)")
+    records = []
+    for tid, spec in sweep["trials"].items():
+        state = directory / "trials" / tid
+        done = trial_files.read_json(state / trial_files.DONE)
+        failures = trial_files.read_json(state / trial_files.FAILURES, []) or []
+        launches = (trial_files.read_json(state / trial_files.TRIAL, {}) or {}).get("launches", [])
+        rows = trial_files.read_rows(directory / "runs" / tid / "metrics.csv")
+        if done is not None:
+            status = "done"
+        elif failures:
+            status = "failed"
+        else:
+            status = "unfinished" if launches else "pending"
+        last = launches[-1] if launches else {}
+        records.append(
+            TrialRecord(
+                id=tid,
+                params=spec["params"],
+                status=status,
+                error=failures[-1]["error"] if failures and status != "done" else "",
+                launches=len(launches),
+                node_id=last.get("node_id", ""),
+                node_ip=last.get("node_ip", ""),
+                rows=rows,
+                evaluations=(done or {}).get("evaluations", {}),
+            )
+        )
+    return sweep, records
+
+
+def _float(value) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _usage(row: dict) -> dict[str, float]:
+    counts = {k.removeprefix("eval_usage_"): _float(v) for k, v in row.items() if k.startswith("eval_usage_")}
+    return {k: v for k, v in counts.items() if v is not None}
+
+
+def _usage_metrics(evals: list[dict]) -> dict[str, float]:
+    """The evaluation policy's primitive usage: unique primitives per episode (first and final
+    evaluation) and each primitive's share and rank in the final evaluation's calls."""
+    out = {}
+    unique = [_float(r.get("eval_unique_primitives")) for r in evals]
+    unique = [u for u in unique if u is not None]
+    if unique:
+        out["first_unique_primitives"], out["final_unique_primitives"] = unique[0], unique[-1]
+    usage = _usage(evals[-1])
+    total = sum(usage.values())
+    if usage and total > 0 and "raw" not in usage:
+        shares = {k: v / total for k, v in usage.items()}
+        out["min_final_usage"] = min(shares.values())
+        ranked = sorted(shares, key=lambda k: -shares[k])
+        for name, share in shares.items():
+            out[f"final_usage:{name}"] = share
+            out[f"final_usage_rank:{name}"] = float(ranked.index(name) + 1)
+    return out
+
+
+def trial_metrics(record: TrialRecord) -> dict[str, float]:
+    """Scalar results of one trial (what summary.csv averages and claims compare). Missing: absent."""
+    out: dict[str, float] = {}
+    evals = [r for r in record.rows if _float(r.get("eval_success")) is not None]
+    if evals:
+        success = [float(r["eval_success"]) for r in evals]
+        out["final_success"], out["best_success"] = success[-1], max(success)
+        if _float(evals[-1].get("eval_return")) is not None:
+            out["final_return"] = float(evals[-1]["eval_return"])
+        for thr in THRESHOLDS:
+            first = next((r for r, s in zip(evals, success) if s >= thr), None)
+            for x in X_AXES:
+                out[f"{x}_to_{thr}"] = math.inf if first is None else float(first[x])
+        out.update(_usage_metrics(evals))
+    if record.rows:
+        for x in X_AXES:
+            if _float(record.rows[-1].get(x)) is not None:
+                out[f"final_{x}"] = float(record.rows[-1][x])
+    for name, stats in record.evaluations.items():
+        if _float(stats.get("success")) is not None:
+            out[f"{name}_success"] = float(stats["success"])
+    return out
+
+
+def mean_std(values: list[float]) -> tuple[float, float | None]:
+    n = len(values)
+    mean = sum(values) / n
+    if n < 2:
+        return mean, None
+    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def param_text(value) -> str:
+    """A grid parameter as a table cell: lists comma-joined, None blank."""
+    if isinstance(value, (list, tuple)):
+        return ",".join(map(str, value))
+    return "" if value is None else str(value)
+
+
+def results_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], list[dict]]:
+    axes = sweep["axes"]
+    metric_columns: list[str] = []
+    for record in records:
+        for row in record.rows:
+            metric_columns += [k for k in row if k not in metric_columns]
+    head = ["trial_id", "status", "error", "node_id", "node_ip", *axes]
+    columns = head + [c for c in metric_columns if c not in head]
+    out = []
+    for record in records:
+        base = {
+            "trial_id": record.id,
+            "status": record.status,
+            "error": record.error.splitlines()[0] if record.error else "",
+            "node_id": record.node_id,
+            "node_ip": record.node_ip,
+            **{a: param_text(record.params.get(a)) for a in axes},
+        }
+        for row in record.rows or [{}]:
+            out.append({**base, **row})
+    return columns, out
+
+
+def cell_key(params: dict, cell_axes: list[str]) -> tuple:
+    return tuple(param_text(params.get(a)) for a in cell_axes)
+
+
+def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], list[dict]]:
+    cell_axes = [a for a in sweep["axes"] if a not in sweep.get("replicates", ["seed"])]
+    cells: dict[tuple, list[TrialRecord]] = {}
+    for record in records:
+        cells.setdefault(cell_key(record.params, cell_axes), []).append(record)
+    eval_names = sorted({n for r in records for n in r.evaluations})
+    columns = [*cell_axes, "trials", "failures", "final_success_mean", "final_success_std"]
+    columns += ["best_success_mean", "best_success_std"]
+    for thr in THRESHOLDS:
+        columns.append(f"reached_{thr}")
+        for x in X_AXES:
+            columns += [f"{x}_to_{thr}_mean", f"{x}_to_{thr}_std"]
+    columns += [f"final_{x}_mean" for x in X_AXES]
+    columns += [c for n in eval_names for c in (f"{n}_success_mean", f"{n}_success_std")]
+    out = []
+    for key, members in cells.items():
+        finished = [r for r in members if r.status == "done"]
+        metrics = [trial_metrics(r) for r in finished]
+        row = dict(zip(cell_axes, key))
+        row["trials"], row["failures"] = len(members), len(members) - len(finished)
+        for name in ("final_success", "best_success"):
+            _put(row, name, [m[name] for m in metrics if name in m])
+        for thr in THRESHOLDS:
+            reached = [m for m in metrics if math.isfinite(m.get(f"env_steps_to_{thr}", math.inf))]
+            row[f"reached_{thr}"] = f"{len(reached)}/{len(metrics)}"
+            for x in X_AXES:
+                _put(row, f"{x}_to_{thr}", [m[f"{x}_to_{thr}"] for m in reached])
+        for x in X_AXES:
+            values = [m[f"final_{x}"] for m in metrics if f"final_{x}" in m]
+            row[f"final_{x}_mean"] = _fmt(mean_std(values)[0]) if values else ""
+        for n in eval_names:
+            _put(row, f"{n}_success", [m[f"{n}_success"] for m in metrics if f"{n}_success" in m])
+        out.append(row)
+    return columns, out
+
+
+def _put(row: dict, name: str, values: list[float]) -> None:
+    if values:
+        mean, std = mean_std(values)
+        row[f"{name}_mean"], row[f"{name}_std"] = _fmt(mean), _fmt(std)
+    else:
+        row[f"{name}_mean"] = row[f"{name}_std"] = ""
+
+
+def _write(path: Path, columns: list[str], rows: list[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows({c: r.get(c, "") for c in columns} for r in rows)
+    tmp.replace(path)
+
+
+def write_results(directory: Path) -> tuple[Path, Path]:
+    """(Re)write results.csv and summary.csv of a sweep directory from its run directories."""
+    directory = Path(directory)
+    sweep, records = load_records(directory)
+    _write(directory / "results.csv", *results_rows(sweep, records))
+    _write(directory / "summary.csv", *summary_rows(sweep, records))
+    return directory / "results.csv", directory / "summary.csv"

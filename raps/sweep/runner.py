@@ -1,0 +1,348 @@
+"""`raps sweep`: an experiment's trials as Ray Tune trials, on a local Ray or on a cluster.
+
+A sweep directory `<storage>/<name>-<scale>/` holds `experiment.yaml` (the file as run),
+`sweep.json` (the trials, their commands, every invocation with its cluster), `runs/<trial id>/`
+(ordinary `raps train` run directories), `trials/<trial id>/` (the sweep's record of each trial: its
+launches, failures, log and done marker), `tune/` (Ray Tune's own experiment: progress, TensorBoard,
+its state for `Tuner.restore`), and, once the sweep returns, `results.csv` and `summary.csv`.
+
+On a cluster every node writes its trials' run directories, so the storage must be a path that all
+nodes mount at the same place (NFS, a cluster file system); the sweep checks this on every node before
+the first trial starts.
+
+Resume (`--resume`): the experiment must be unchanged (same trials); Tune's `Tuner.restore` continues
+the unfinished and errored trials, each trial skips itself if its run directory says it is done, and an
+interrupted run continues from its last checkpoint. A resume that finds no Tune state to restore (the
+driver died before Tune saved any) runs the grid again, with the same effect."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import shutil
+import socket
+import threading
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from raps.sweep import trial as trial_files
+from raps.sweep.experiment import Experiment, Trial
+
+#: Ray (local start or joining a cluster) must answer within this many seconds.
+CONNECT_TIMEOUT_S = 45.0
+
+
+class SweepError(ValueError):
+    """A sweep that cannot start (Ray, storage, a resume that does not match); nothing was run."""
+
+
+@dataclass
+class SweepOptions:
+    storage: Path = Path("sweeps")
+    """Directory that holds sweeps (`<storage>/<name>-<scale>`); on a cluster, one all nodes share."""
+    address: str | None = None
+    """None: start a local Ray; `auto`, `HOST:PORT` or `ray://HOST:PORT`: join that cluster."""
+    max_concurrent: int | None = None
+    """Trials running at once (None: as many as the resources allow)."""
+    resume: bool = False
+    replace: bool = False
+    """Move an existing sweep directory aside (`<dir>.old-<time>`) and start over (benchmarks)."""
+    num_cpus: int | None = None
+    """Local Ray only: CPUs it may hand out (default: all of this machine's)."""
+    poll_seconds: float = 1.0
+    """How often a trial looks for new metrics rows to report."""
+    verbose: int = 1
+    """Ray Tune's console output: 0 silent, 1 status table, 2 every result."""
+    command: str = ""
+    """The command line that started the sweep (recorded in sweep.json and the report)."""
+
+
+@dataclass
+class SweepOutcome:
+    directory: Path
+    done: list[str]
+    failed: dict[str, str]
+    """trial id -> its last error."""
+    unfinished: list[str]
+
+
+def sweep_directory(exp: Experiment, storage: Path) -> Path:
+    return Path(storage).expanduser().resolve() / f"{exp.name}-{exp.scale}"
+
+
+def _check_storage(storage) -> None:
+    text = str(storage)
+    if "://" in text and not text.startswith("file://"):
+        raise SweepError(
+            f"--storage {text}: run directories are written by raps train on the node that runs each "
+            "trial, so the storage must be a file system path (shared by every node on a cluster); "
+            "URIs such as s3:// are not supported"
+        )
+
+
+def _check_directory(directory: Path, exp: Experiment, options: SweepOptions) -> None:
+    """Before anything is written: a new sweep needs a free directory, a resume the same experiment."""
+    exists = directory.exists() and any(directory.iterdir())
+    if options.resume:
+        if not (directory / "sweep.json").exists():
+            raise SweepError(f"--resume: {directory} holds no sweep to continue")
+        saved = trial_files.read_json(directory / "sweep.json", {})
+        if saved.get("fingerprint") != exp.fingerprint():
+            changed = sorted(set(saved.get("trials", {})) ^ {t.id for t in exp.trials()})
+            raise SweepError(
+                f"--resume: the experiment changed since {directory} started (trials added or removed: "
+                f"{changed[:10]}); restore the file (a copy is in {directory / 'experiment.yaml'}) or "
+                "start a new sweep with another --storage"
+            )
+    elif exists and not options.replace:
+        raise SweepError(
+            f"sweep directory {directory} already exists; pass --resume to continue it or use another "
+            "--storage"
+        )
+
+
+def _check_address(address: str) -> None:
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise SweepError(f"--address {address!r}: expected auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        with socket.create_connection((host, int(port)), timeout=10.0):
+            pass
+    except OSError as e:
+        raise SweepError(
+            f"--address {address}: nothing answers at {host}:{port} ({e}); is the cluster up?"
+        ) from None
+
+
+def _join_within(timeout: float, **kwargs) -> None:
+    """ray.init(address=...) with a deadline: an address that is not a Ray head can keep it waiting for
+    minutes. (A local start runs on the main thread instead: Ray ties the processes it starts to the
+    thread that started them, and they would die with a helper thread.)"""
+    import ray
+
+    outcome: dict = {}
+
+    def target():
+        try:
+            ray.init(**kwargs)
+            outcome["ok"] = True
+        except Exception as e:  # reported below with the address
+            outcome["error"] = e
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if thread.is_alive():
+        raise SweepError(f"the Ray cluster at {kwargs['address']} did not answer within {timeout:.0f} s")
+    if "error" in outcome:
+        raise SweepError(
+            f"could not join the Ray cluster at {kwargs['address']}: {outcome['error']}"
+        ) from None
+
+
+def connect(options: SweepOptions) -> dict:
+    """Start a local Ray or join a cluster; returns its nodes. SweepError within a minute otherwise."""
+    import ray
+
+    if options.address is None:
+        try:
+            ray.init(
+                num_cpus=options.num_cpus or os.cpu_count(),
+                include_dashboard=False,
+                object_store_memory=128 * 2**20,  # trials pass nothing through the object store
+                logging_level="warning",
+            )
+        except Exception as e:
+            raise SweepError(f"could not start a local Ray: {type(e).__name__}: {e}") from None
+    else:
+        _check_address(options.address)
+        # Workers on other machines do not inherit this shell's environment: pass what rendering needs.
+        env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+        _join_within(
+            CONNECT_TIMEOUT_S, address=options.address, logging_level="warning", runtime_env={"env_vars": env}
+        )
+    return cluster_info()
+
+
+def cluster_info() -> dict:
+    import ray
+
+    nodes = [
+        {
+            "node_id": n["NodeID"],
+            "host": n.get("NodeManagerHostname", ""),
+            "ip": n.get("NodeManagerAddress", ""),
+            "cpus": n.get("Resources", {}).get("CPU", 0),
+            "gpus": n.get("Resources", {}).get("GPU", 0),
+        }
+        for n in ray.nodes()
+        if n.get("Alive")
+    ]
+    return {"nodes": nodes, "ray": ray.__version__}
+
+
+def _visible_on_every_node(directory: Path, nodes: list[dict]) -> None:
+    """Each node must see the sweep directory the driver created (a shared path on a cluster)."""
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    @ray.remote(num_cpus=0)
+    def sees(path: str) -> bool:
+        return os.path.isfile(path)
+
+    marker = str(directory / "sweep.json")
+    refs = {
+        n["node_id"]: sees.options(
+            scheduling_strategy=NodeAffinitySchedulingStrategy(n["node_id"], soft=False)
+        ).remote(marker)
+        for n in nodes
+    }
+    try:
+        seen = dict(zip(refs, ray.get(list(refs.values()), timeout=CONNECT_TIMEOUT_S)))
+    except ray.exceptions.GetTimeoutError:
+        raise SweepError(
+            f"not every node answered the storage check within {CONNECT_TIMEOUT_S:.0f} s"
+        ) from None
+    blind = [n["host"] or n["ip"] for n in nodes if not seen[n["node_id"]]]
+    if blind:
+        raise SweepError(
+            f"--storage: node(s) {blind} do not see {directory}; on a cluster use a path every node shares"
+        )
+
+
+def _trial_spec(trial: Trial, runs: Path) -> dict:
+    return {
+        "id": trial.id,
+        "params": {k: _plain(v) for k, v in trial.params.items()},
+        "argv": trial.argv,
+        "command": trial.command(runs / trial.id),
+        "cpus": trial.cpus,
+        "task": trial.overrides.get("task", "metaworld-drawer-close"),
+        "evaluations": [asdict(e) for e in trial.evaluations],
+    }
+
+
+def _plain(value):
+    from raps.sweep.fields import plain
+
+    return plain(value)
+
+
+def _write_sweep_files(directory: Path, exp: Experiment, trials: list[Trial], cluster: dict, options) -> None:
+    from raps.bench.common import machine
+
+    runs = directory / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    (directory / "experiment.yaml").write_text(exp.source)
+    saved = trial_files.read_json(directory / "sweep.json", {}) or {}
+    invocation = {
+        "time": _dt.datetime.now().isoformat(timespec="seconds"),
+        "command": options.command,
+        "address": options.address,
+        "resume": options.resume,
+        "driver": {"host": socket.gethostname(), "machine": machine()},
+        "cluster": cluster,
+    }
+    data = {
+        "name": exp.name,
+        "scale": exp.scale,
+        "fingerprint": exp.fingerprint(),
+        "axes": exp.axes,
+        "replicates": list(exp.replicates),
+        "resources": {"cpus": exp.cpus, "gpus": exp.gpus},
+        "max_failures": exp.max_failures,
+        "trials": {t.id: _trial_spec(t, runs) for t in trials},
+        "invocations": saved.get("invocations", []) + [invocation],
+    }
+    trial_files.write_json(directory / "sweep.json", data)
+
+
+def _dirname(trial) -> str:
+    return trial.config["trial"]
+
+
+def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOptions) -> None:
+    from ray import tune
+
+    specs = {t.id: _trial_spec(t, directory / "runs") for t in trials}
+    trainable = tune.with_resources(
+        tune.with_parameters(
+            trial_files.tune_trainable,
+            specs=specs,
+            sweep_dir=str(directory),
+            poll_seconds=options.poll_seconds,
+        ),
+        {"cpu": exp.cpus, "gpu": exp.gpus},
+    )
+    tune_path = directory / "tune"
+    if options.resume and tune.Tuner.can_restore(str(tune_path)):
+        tuner = tune.Tuner.restore(str(tune_path), trainable, resume_unfinished=True, resume_errored=True)
+    else:
+        if tune_path.exists():  # a resume without Tune state to restore: start Tune's side over
+            shutil.move(str(tune_path), str(directory / f"tune.old-{int(time.time())}"))
+        tuner = tune.Tuner(
+            trainable,
+            param_space={"trial": tune.grid_search([t.id for t in trials])},
+            tune_config=tune.TuneConfig(
+                max_concurrent_trials=options.max_concurrent,
+                trial_dirname_creator=_dirname,
+                trial_name_creator=_dirname,
+            ),
+            run_config=tune.RunConfig(
+                name="tune",
+                storage_path=str(directory),
+                failure_config=tune.FailureConfig(max_failures=exp.max_failures),
+                verbose=options.verbose,
+            ),
+        )
+    tuner.fit()
+
+
+def _outcome(directory: Path, trials: list[Trial]) -> SweepOutcome:
+    done, failed, unfinished = [], {}, []
+    for t in trials:
+        state = directory / "trials" / t.id
+        if (state / trial_files.DONE).exists():
+            done.append(t.id)
+        elif trial_files.read_json(state / trial_files.FAILURES):
+            failed[t.id] = trial_files.read_json(state / trial_files.FAILURES)[-1]["error"]
+        else:
+            unfinished.append(t.id)
+    return SweepOutcome(directory, done, failed, unfinished)
+
+
+def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
+    """Run the experiment's trials (those not done yet) and write results.csv and summary.csv."""
+    import ray
+
+    from raps.sweep.results import write_results
+
+    _check_storage(options.storage)
+    trials = exp.trials()  # validated before Ray starts
+    directory = sweep_directory(exp, options.storage)
+    _check_directory(directory, exp, options)
+    cluster = connect(options)
+    created = not directory.exists()
+    try:
+        if options.replace and directory.exists() and not options.resume:
+            aside = directory.with_name(f"{directory.name}.old-{time.strftime('%Y%m%d-%H%M%S')}")
+            shutil.move(str(directory), str(aside))
+            created = True
+        _write_sweep_files(directory, exp, trials, cluster, options)
+        try:
+            _visible_on_every_node(directory, cluster["nodes"])
+        except SweepError:
+            if created:
+                shutil.rmtree(directory, ignore_errors=True)
+            raise
+        try:
+            _fit(directory, exp, trials, options)
+        finally:
+            write_results(directory)
+    finally:
+        ray.shutdown()
+    return _outcome(directory, trials)

@@ -1,0 +1,300 @@
+"""One trial inside Ray Tune: an ordinary `raps train` run directory, written by a `raps train`
+subprocess, whose metrics.csv rows are reported to Tune as they appear.
+
+The run directory `<sweep>/runs/<id>/` holds exactly what `raps train` writes. The sweep's own files
+for the trial are in `<sweep>/trials/<id>/`: `trial.json` (its parameters, command and every launch:
+time, node, the checkpoint it resumed from), `done.json` (written once training and the trial's
+evaluations finished: the marker that a resumed sweep skips), `failures.json` (each failed attempt
+and its error) and `train.log` (the output of every launch).
+
+A trial whose directory holds a complete checkpoint continues with `raps train --resume`, which is
+exact on CPU, so an interrupted trial (a killed driver, a lost node, a retried failure) ends with the
+same metrics as an uninterrupted one."""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import datetime as _dt
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+DONE = "done.json"
+FAILURES = "failures.json"
+TRIAL = "trial.json"
+LOG = "train.log"
+LOCK = "lock.json"
+#: How long a new attempt waits for an earlier `raps train` of the same trial on this host to exit.
+LOCK_WAIT_S = 30.0
+
+
+class TrialError(RuntimeError):
+    """`raps train` (or a trial's evaluation) failed; the message ends with its log's last lines."""
+
+
+def _now() -> str:
+    return _dt.datetime.now().isoformat(timespec="seconds")
+
+
+def read_json(path: Path, default=None):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return default
+
+
+def write_json(path: Path, data) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str))
+    tmp.replace(path)  # atomic: a reader never sees half a file
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Complete rows of a metrics.csv (a line still being written is left for the next read)."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return []
+    if not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    return list(csv.DictReader(text.splitlines()))
+
+
+def as_metrics(row: dict) -> dict:
+    """A metrics.csv row as numbers for Tune (blank cells left out)."""
+    out = {}
+    for key, value in row.items():
+        if value in ("", None):
+            continue
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def _die_with_parent() -> None:
+    # Linux: the child gets SIGKILL when the thread that started it dies, so a killed Ray worker (or a
+    # killed driver, whose local Ray takes its workers down) never leaves a `raps train` behind that
+    # would write into the run directory beside the resumed one.
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _wait_for_earlier_attempt(state: Path) -> None:
+    lock = read_json(state / LOCK)
+    if not lock or lock.get("host") != socket.gethostname():
+        return
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while _alive(int(lock["pid"])) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    if _alive(int(lock["pid"])):
+        raise TrialError(
+            f"{state}: an earlier raps train of this trial (pid {lock['pid']}) still runs; stop it first"
+        )
+
+
+def latest_checkpoint_step(run: Path) -> int | None:
+    from raps.train import latest_checkpoint
+
+    ckpt = latest_checkpoint(run)
+    return None if ckpt is None else int(ckpt.name.split("_")[1])
+
+
+def _keep_rows_upto(metrics: Path, step: int) -> None:
+    """Drop metrics rows after the checkpoint a resume starts from (as `raps train --resume` does) before
+    the new process starts, so that rows of the interrupted attempt are never reported as new."""
+    if not metrics.exists():
+        return
+    lines = metrics.read_text().splitlines(keepends=True)
+    if not lines:
+        return
+    rows = read_rows(metrics)
+    keep = [r for r in rows if int(float(r["env_steps"])) <= step]
+    if len(keep) == len(rows) and lines[-1].endswith("\n"):
+        return
+    shutil.copy(metrics, metrics.with_name(f"metrics.before-resume-{int(time.time())}.csv"))
+    with open(metrics.with_name("metrics.csv.tmp"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()) if rows else lines[0].strip().split(","))
+        writer.writeheader()
+        writer.writerows(keep)
+    metrics.with_name("metrics.csv.tmp").replace(metrics)
+
+
+def _node() -> dict:
+    try:
+        import ray
+
+        ctx = ray.get_runtime_context()
+        return {"node_id": ctx.get_node_id(), "node_ip": ray.util.get_node_ip_address()}
+    except Exception:  # outside Ray (tests, `raps bench`): the host is all there is
+        return {"node_id": "", "node_ip": ""}
+
+
+def _log_tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
+def _child_env(cpus: float) -> dict:
+    threads = str(max(1, int(cpus)))
+    # torch (and numpy's BLAS) take their thread count from these: one per CPU the trial holds.
+    return {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "PYTHONUNBUFFERED": "1"}
+
+
+def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "raps.cli", "train", *spec["argv"], "--run-dir", str(run), "--no-progress"]
+    if resume:
+        argv.append("--resume")
+    log_file.write(f"\n=== {_now()} {' '.join(argv)}\n")
+    log_file.flush()
+    return subprocess.Popen(
+        argv,
+        stdout=log_file,
+        stderr=subprocess.STDOUT,
+        env=_child_env(spec["cpus"]),
+        preexec_fn=_die_with_parent,
+    )
+
+
+def _record_launch(state: Path, spec: dict, resume_from: int | None) -> None:
+    info = read_json(state / TRIAL, {}) or {}
+    info.update({"id": spec["id"], "params": spec["params"], "command": spec["command"]})
+    info.setdefault("launches", []).append(
+        {
+            "time": _now(),
+            "host": socket.gethostname(),
+            **_node(),
+            "resume_from_step": resume_from,
+            "threads": max(1, int(spec["cpus"])),
+        }
+    )
+    write_json(state / TRIAL, info)
+
+
+def _fail(state: Path, message: str) -> TrialError:
+    failures = read_json(state / FAILURES, []) or []
+    failures.append({"time": _now(), "host": socket.gethostname(), **_node(), "error": message})
+    write_json(state / FAILURES, failures)
+    return TrialError(message)
+
+
+def _error(what: str, log: Path) -> str:
+    tail = _log_tail(log)
+    last = tail.strip().splitlines()[-1] if tail.strip() else ""
+    return f"{what}: {last}\n{tail}"
+
+
+def prepare_run_dir(run: Path) -> int | None:
+    """Make `run` ready for a launch; returns the checkpoint step it resumes from (-1: a run that has
+    no complete checkpoint yet, which `raps train --resume` starts over; None: a fresh run)."""
+    if run.exists() and not (run / "config.json").exists():
+        shutil.rmtree(run)  # killed before raps train wrote its config: nothing of the run to keep
+    if not run.exists():
+        return None
+    step = latest_checkpoint_step(run)
+    _keep_rows_upto(run / "metrics.csv", step if step is not None else -1)
+    return step if step is not None else -1
+
+
+def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
+    from raps.sweep.experiment import Evaluation
+
+    results = {}
+    for data in spec.get("evaluations", []):
+        ev = Evaluation(**data)
+        argv = [sys.executable, "-m", "raps.cli", "eval", *ev.argv(run)]
+        log_file.write(f"\n=== {_now()} {' '.join(argv)}\n")
+        log_file.flush()
+        rc = subprocess.call(
+            argv, stdout=log_file, stderr=subprocess.STDOUT, env=_child_env(spec["cpus"]),
+            preexec_fn=_die_with_parent,
+        )  # fmt: skip
+        out = ev.output(run, spec["task"])
+        if rc != 0 or not out.exists():
+            log_file.flush()
+            raise _fail(state, _error(f"evaluation {ev.name} failed (exit code {rc})", state / LOG))
+        results[ev.name] = read_json(out, {})
+    return results
+
+
+def _follow(proc: subprocess.Popen, metrics: Path, reported: int, report, poll_seconds: float) -> None:
+    """Until the process exits: report every metrics row past env step `reported`, as it appears."""
+    while True:
+        finished = proc.poll() is not None
+        for row in read_rows(metrics):
+            step = int(float(row["env_steps"]))
+            if step > reported:
+                reported = step
+                if report is not None:
+                    report(as_metrics(row))
+        if finished:
+            return
+        time.sleep(poll_seconds)
+
+
+def run_trial(spec: dict, sweep_dir: str, report=None, poll_seconds: float = 1.0) -> dict:
+    """Run (or continue, or skip if done) one trial; `report(metrics)` gets each new metrics row.
+    Returns the done marker's contents; raises TrialError when raps train or an evaluation fails."""
+    run, state = Path(sweep_dir) / "runs" / spec["id"], Path(sweep_dir) / "trials" / spec["id"]
+    done = read_json(state / DONE)
+    if done is not None:
+        rows = read_rows(run / "metrics.csv")
+        if report is not None and rows:
+            report(as_metrics(rows[-1]))  # Tune sees the finished trial's last row; nothing runs again
+        return done
+    state.mkdir(parents=True, exist_ok=True)
+    _wait_for_earlier_attempt(state)
+    resume_from = prepare_run_dir(run)
+    _record_launch(state, spec, resume_from)
+    with open(state / LOG, "a") as log_file:
+        proc = _start(spec, run, resume_from is not None, log_file)
+        write_json(state / LOCK, {"host": socket.gethostname(), "pid": proc.pid})
+        try:
+            _follow(
+                proc, run / "metrics.csv", -1 if resume_from is None else resume_from, report, poll_seconds
+            )
+        finally:
+            if proc.poll() is None:  # the follower failed (e.g. Tune stopped the trial): no orphan
+                proc.kill()
+                proc.wait()
+            (state / LOCK).unlink(missing_ok=True)
+        if proc.returncode != 0:
+            log_file.flush()
+            raise _fail(state, _error(f"raps train exited with code {proc.returncode}", state / LOG))
+        evaluations = _run_evaluations(spec, run, state, log_file)
+    rows = read_rows(run / "metrics.csv")
+    done = {
+        "time": _now(),
+        "env_steps": int(float(rows[-1]["env_steps"])) if rows else 0,
+        "evaluations": evaluations,
+    }
+    write_json(state / DONE, done)
+    return done
+
+
+def tune_trainable(config: dict, specs: dict | None = None, sweep_dir: str = "", poll_seconds: float = 1.0):
+    """The Ray Tune function trainable: `config["trial"]` names the trial in `specs`."""
+    from ray import tune
+
+    run_trial(specs[config["trial"]], sweep_dir, report=tune.report, poll_seconds=poll_seconds)
