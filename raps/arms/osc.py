@@ -29,8 +29,11 @@ class OscArm:
     substeps: simulator steps per OSC iteration.
     """
 
+    #: Gain entries a variable-impedance controller expects before the 4-D action (see osc_impedance.py).
+    impedance_dims = 0
+
     def __init__(self, sim, robot, workspace_low, workspace_high, substeps: int):
-        if robot.action_dim != 4:
+        if robot.action_dim != 4 + self.impedance_dims:
             raise ValueError(
                 f"OscArm needs a 3-D OSC position controller + a 1-DoF gripper (4-D action), got "
                 f"{robot.action_dim}-D for {type(robot.robot_model).__name__}"

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.base import Arm
+from raps.controls import SKILL_CONTROLS, dmp_control, vices_control
 from raps.render import CameraSpec, GeometryDetail
 
 #: Low-level steps per primitive of the original code's mocap-driven suites (Meta-World, Kitchen; one
@@ -88,13 +89,17 @@ class LowLevelControl:
     low_level_steps: int
     #: Default episode length in actions.
     horizon: int
+    #: Called by `RapsEnv` after every reset (and start move), for controls that switch the arm's
+    #: actuation or hold targets (VICES turns the mocap weld off); None: nothing to do.
+    reset: Callable[[], None] | None = None
 
 
 class Task:
     """One task instance. Subclasses implement the hooks below."""
 
-    #: Control modes the task offers; "primitives" works on every task through its `arm`.
-    controls: tuple[str, ...] = ("primitives", "raw")
+    #: Control modes the task offers; "primitives" works on every task through its `arm`, and so do
+    #: the skill baselines "vices" (given a `vices_driver`) and "dmp".
+    controls: tuple[str, ...] = ("primitives", "raw", *SKILL_CONTROLS)
 
     defaults: SuiteDefaults
     model: mujoco.MjModel
@@ -106,6 +111,13 @@ class Task:
     subtasks: tuple[str, ...] = ()
     #: Simulator steps one native (raw) action runs (its frame skip).
     raw_low_level_steps: int = 1
+    #: Largest hand translation (m) and rotation (rad; None: the raw action does not turn the hand) one
+    #: raw action commands; VICES's pose deltas and a DMP decision's reach scale with them.
+    raw_translation: float = 0.0
+    raw_rotation: float | None = None
+    #: The VICES / DMP control object once `use_low_level_control` built one (None before): its `layout`
+    #: encodes actions from physical units, e.g. `task.skill.layout.encode(...)`.
+    skill = None
     #: Reward modes: "sparse" (success) everywhere; "dense" where the suite ships a shaped reward;
     #: "progress" where the task implements `potential`.
     rewards: tuple[str, ...] = ("sparse",)
@@ -164,16 +176,41 @@ class Task:
         """One step of the suite's native low-level action; returns task success after it."""
         raise NotImplementedError
 
+    def vices_driver(self):
+        """The `raps.controls.ImpedanceDriver` that runs VICES's impedance law on this task's arm (called
+        once, by `use_low_level_control("vices")`; it may rebuild the arm)."""
+        raise NotImplementedError
+
     def use_low_level_control(self, control: str) -> LowLevelControl:
         """Prepare the simulation for low-level `control` (one of `controls` but "primitives") and return
         its interface. `RapsEnv` calls this once, before the first reset; tasks whose native modes need a
         different simulation setup (Kitchen's joint velocity drops the mocap weld) override it."""
+        if control in SKILL_CONTROLS and control in self.controls:
+            self.skill = skill = self._skill_control(control)
+            return LowLevelControl(
+                skill.action_space, skill.step, skill.low_level_steps, skill.horizon, skill.reset
+            )
         if control != "raw":
             raise ValueError(
                 f"control={control!r} is not offered by this task; it offers {list(self.controls)}"
             )
         return LowLevelControl(
             self.raw_action_space, self.raw_step, self.raw_low_level_steps, self.defaults.raw_horizon
+        )
+
+    def _skill_control(self, control: str):
+        timing = {"raw_period": self.raw_low_level_steps, "raw_horizon": self.defaults.raw_horizon}
+        step = self.raw_translation
+        if control == "dmp":
+            return dmp_control(self.arm, translation_step=step, success=self.success, **timing)
+        driver = self.vices_driver()  # before reading `arm`: robosuite rebuilds it
+        return vices_control(
+            self.arm,
+            driver,
+            translation_step=step,
+            rotation_step=self.raw_rotation,
+            success=self.success,
+            **timing,
         )
 
     def close(self) -> None:

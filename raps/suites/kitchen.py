@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from raps.arms.impedance import TorqueArmConfig, TorqueImpedance
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
 from raps.primitives import SHARED_PRIMITIVES
@@ -203,8 +204,18 @@ FRANKA = MocapArmConfig(
 )
 
 
+#: control="vices": the Franka's seven arm joints by torque, within the scene's own actuator force
+#: ranges (N m); the weld goes off, the zeroed arm servos stay idle, gravity compensation stays on.
+FRANKA_TORQUE = TorqueArmConfig(
+    joints=tuple(f"robot:panda0_joint{i}" for i in range(1, 8)),
+    torque_limits=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),
+    weld=WELD,
+)
+
+
 class KitchenTask(Task):
-    controls = ("primitives", "raw", "joint_velocity")
+    controls = ("primitives", "raw", "joint_velocity", "vices", "dmp")
+    raw_translation, raw_rotation = RAW_POS_SCALE, RAW_ROT_SCALE
 
     def __init__(self, name: str, seed: int = 0):
         if name not in task_names():
@@ -239,6 +250,9 @@ class KitchenTask(Task):
             self._jv.frame_skip,
             self.defaults.raw_horizon,
         )
+
+    def vices_driver(self) -> TorqueImpedance:
+        return TorqueImpedance(self.arm, FRANKA_TORQUE)
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)  # also copies eq_active0 (weld on or off) into data

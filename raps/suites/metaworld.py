@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from raps.arms.impedance import TorqueArmConfig, TorqueImpedance
 from raps.arms.mocap import MocapArm, MocapArmConfig
 from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
@@ -73,6 +74,13 @@ def sawyer_arm_config(env) -> MocapArmConfig:
     )
 
 
+#: control="vices": the Sawyer's seven arm joints by torque, at the real Sawyer's torque limits (N m, as
+#: robosuite's Sawyer motors), in place of Meta-World's mocap weld.
+SAWYER_TORQUE = TorqueArmConfig(
+    joints=tuple(f"right_j{i}" for i in range(7)), torque_limits=(80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0)
+)
+
+
 #: Tasks whose Meta-World success is "object within r of the goal" (read from each task's
 #: `evaluate_state`): compared coordinates and r. The object is state[4:7], the goal state[36:39].
 #: These tasks also offer reward="progress" (its distances mean something only where success does).
@@ -104,6 +112,7 @@ class MetaworldTask(Task):
         self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (39,), np.float32)
         self.raw_low_level_steps = int(self.env.frame_skip)
+        self.raw_translation = float(self.env.action_scale)  # 1 cm per raw step at |a| = 1
         self._state: np.ndarray | None = None
         self._probe_action = np.zeros(4)
         self._step_reward: float | None = None  # Meta-World's own reward of the last raw step
@@ -176,6 +185,9 @@ class MetaworldTask(Task):
             return None
         axes, radius = _GOAL_SUCCESS[self.name]
         return GoalCondition(slice(4, 7), slice(36, 39), axes, radius)
+
+    def vices_driver(self) -> TorqueImpedance:
+        return TorqueImpedance(self.arm, SAWYER_TORQUE)
 
     def raw_step(self, action: np.ndarray) -> bool:
         obs, reward, _, _, info = self.env.step(action)

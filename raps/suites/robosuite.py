@@ -28,6 +28,7 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.osc import OscArm
+from raps.arms.osc_impedance import VariableImpedanceOscArm
 from raps.primitives import SHARED_PRIMITIVES
 from raps.render import CameraSpec
 from raps.suites.base import SuiteDefaults, Task
@@ -98,9 +99,10 @@ def task_names() -> list[str]:
     return list(TASKS)
 
 
-def controller_config(robot: str, max_delta: float) -> dict:
+def controller_config(robot: str, max_delta: float, impedance: dict | None = None) -> dict:
     """robosuite's BASIC composite controller for `robot` with its arm part replaced by OSC_POSITION
-    (world-frame deltas, `max_delta` metres per iteration); the robot's default gripper controller stays."""
+    (world-frame deltas, `max_delta` metres per iteration); the robot's default gripper controller stays.
+    `impedance`: further OSC settings (control="vices": impedance_mode "variable" and its gain limits)."""
     from robosuite import load_composite_controller_config
     from robosuite.controllers import load_part_controller_config
 
@@ -111,6 +113,7 @@ def controller_config(robot: str, max_delta: float) -> dict:
         output_max=[max_delta] * 3,
         output_min=[-max_delta] * 3,
         gripper=config["body_parts"]["right"].get("gripper", {"type": "GRIP"}),
+        **(impedance or {}),
     )
     # Only the arm: the BASIC template also configures torso, head, base and legs, which single-arm
     # robots lack (robosuite warns once per part otherwise).
@@ -118,7 +121,7 @@ def controller_config(robot: str, max_delta: float) -> dict:
     return config
 
 
-def make_robosuite_env(name: str, robot: str, seed: int):
+def make_robosuite_env(name: str, robot: str, seed: int, impedance: dict | None = None):
     """robosuite's own environment for task `name` on `robot`, as `RobosuiteTask` uses it."""
     import robosuite
 
@@ -126,7 +129,7 @@ def make_robosuite_env(name: str, robot: str, seed: int):
     return robosuite.make(
         spec.env_name,
         robots=robot,
-        controller_configs=controller_config(robot, spec.max_delta),
+        controller_configs=controller_config(robot, spec.max_delta, impedance),
         has_renderer=False,
         has_offscreen_renderer=False,
         use_camera_obs=False,
@@ -202,17 +205,37 @@ class RobosuiteTask(Task):
             raw_horizon=500,
             camera=self.spec.camera,
         )
-        self.env = make_robosuite_env(name, robot, seed)
-        sim = self.env.sim
-        self.model, self.data = sim.model._model, sim.data._data
-        substeps = int(self.env.control_timestep / self.env.model_timestep)
-        self.arm = OscArm(sim, self.env.robots[0], *self.spec.workspace, substeps=substeps)
-        self.arm.calibrate_gripper()
+        self._seed = seed
+        self._build(OscArm)
         self._object_state, n_obj, self._key = _OBJECT_STATE[name]
         self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (7 + n_obj,), np.float32)
         self.raw_low_level_steps = 1
+        self.raw_translation = float(self.arm.max_delta[0])
         self.seed(seed)
+
+    def _build(self, arm_class: type[OscArm], impedance: dict | None = None) -> None:
+        """robosuite's env and the arm over it (`impedance`: see `controller_config`)."""
+        self.env = make_robosuite_env(self.name, self.robot, self._seed, impedance)
+        sim = self.env.sim
+        self.model, self.data = sim.model._model, sim.data._data
+        substeps = int(self.env.control_timestep / self.env.model_timestep)
+        self.arm = arm_class(sim, self.env.robots[0], *self.spec.workspace, substeps=substeps)
+        self.arm.calibrate_gripper()
+
+    def vices_driver(self) -> VariableImpedanceOscArm:
+        """Rebuilds robosuite's env with its OSC in variable-impedance mode, VICES's gain ranges as its
+        limits (robosuite's own controller runs VICES's law); the new arm is the driver."""
+        from raps.controls.vices import DAMPING_RATIO, STIFFNESS
+
+        shaping = self.env.reward_shaping  # set by use_reward, before the control is chosen
+        self.env.close()
+        limits = {"kp_limits": [STIFFNESS.low, STIFFNESS.high]}
+        limits["damping_ratio_limits"] = [DAMPING_RATIO.low, DAMPING_RATIO.high]
+        self._build(VariableImpedanceOscArm, {"impedance_mode": "variable", **limits})
+        self.env.reward_shaping = shaping
+        self.seed(self._seed)
+        return self.arm
 
     def seed(self, seed: int) -> None:
         """Re-seed robosuite's reset generator in place (its sampler and robot hold it by reference)."""

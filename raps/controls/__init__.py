@@ -1,0 +1,77 @@
+"""The paper's skill baselines as low-level action spaces (control="vices" and control="dmp"), written
+once against the `Arm` interface (and, for VICES, an arm's `ImpedanceDriver`), like the primitives.
+
+Each control object has what `raps.suites.base.LowLevelControl` needs: `action_space`, `step(action)
+-> success`, `low_level_steps` per action, `horizon` and `reset()` (after every task reset).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from raps.arms.base import Arm
+from raps.controls.dmp import RAW_STEPS_PER_DECISION, Dmp, DmpControl, DmpLayout
+from raps.controls.vices import (
+    DAMPING_RATIO,
+    STIFFNESS,
+    ImpedanceDriver,
+    VicesControl,
+    VicesLayout,
+)
+
+#: Control modes of this package, in the order `raps tasks` lists them.
+SKILL_CONTROLS = ("vices", "dmp")
+
+
+def vices_control(
+    arm: Arm,
+    driver: ImpedanceDriver,
+    *,
+    translation_step: float,
+    rotation_step: float | None,
+    raw_period: int,
+    raw_horizon: int,
+    success: Callable[[], bool],
+) -> VicesControl:
+    """VICES with the suite's raw action scale, control period and horizon (see `raps.controls.vices`)."""
+    layout = VicesLayout(translation_step, rotation_step)
+    return VicesControl(arm, driver, layout, period=raw_period, horizon=raw_horizon, success=success)
+
+
+def dmp_control(
+    arm: Arm,
+    *,
+    translation_step: float,
+    raw_period: int,
+    raw_horizon: int,
+    success: Callable[[], bool],
+) -> DmpControl:
+    """DMP decisions of `RAW_STEPS_PER_DECISION` raw control periods each, over the low-level steps of a
+    raw episode, reaching as far as that many raw actions (see `raps.controls.dmp`)."""
+    per = RAW_STEPS_PER_DECISION
+    if raw_horizon % per:
+        raise ValueError(f"the raw horizon {raw_horizon} is not a multiple of {per} raw steps per decision")
+    return DmpControl(
+        arm,
+        DmpLayout(reach=per * translation_step),
+        decision_steps=per * raw_period,
+        probe_every=raw_period,
+        horizon=raw_horizon // per,
+        success=success,
+    )
+
+
+__all__ = [
+    "DAMPING_RATIO",
+    "RAW_STEPS_PER_DECISION",
+    "SKILL_CONTROLS",
+    "STIFFNESS",
+    "Dmp",
+    "DmpControl",
+    "DmpLayout",
+    "ImpedanceDriver",
+    "VicesControl",
+    "VicesLayout",
+    "dmp_control",
+    "vices_control",
+]
