@@ -134,6 +134,7 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
+    cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
     _validate_primitives(cfg)
     _validate_exploration(cfg)
     _validate_demos(cfg, tasks)
@@ -375,7 +376,7 @@ def derive(cfg: TrainConfig) -> Derived:
         else (1.0 - 1.0 / horizon if cfg.control == "primitives" else 0.99)
     )
     image = cfg.image_size or (84 if cfg.algo == "ppo" else 64)
-    n_envs = {"ppo": cfg.ppo.n_envs, "dreamer": cfg.dreamer.n_envs}.get(cfg.algo, 1)
+    n_envs = {"ppo": cfg.ppo.n_envs, "dreamer": cfg.dreamer.envs_for(cfg.task)}.get(cfg.algo, 1)
     quantum = horizon * n_envs
     if cfg.algo == "ppo":
         quantum = math.lcm(quantum, cfg.ppo.n_steps * n_envs)
@@ -474,9 +475,14 @@ def config_to_json(cfg: TrainConfig, derived: Derived) -> dict:
 
 def config_from_json(data: dict) -> TrainConfig:
     c = dict(data["config"])
-    c["sac"] = SACConfig(**{**c["sac"], "net_arch": tuple(c["sac"]["net_arch"])})
+    # Fields added later whose default changed what a run does load as the run had them, so a
+    # resumed old run keeps its experiment: SAC's temperature learned at the actor's rate, Dreamer's
+    # raw actor was tanh-normal, Dreamer collected with 10 envs.
+    sac = {"ent_coef_learning_rate": c["sac"].get("learning_rate", 2e-4), **c["sac"]}
+    dreamer = {"raw_actor_dist": "tanh_normal", "n_envs": 10, **c["dreamer"]}
+    c["sac"] = SACConfig(**{**sac, "net_arch": tuple(sac["net_arch"])})
     c["ppo"] = PPOConfig(**{**c["ppo"], "net_arch": tuple(c["ppo"]["net_arch"])})
-    c["dreamer"] = DreamerConfig(**c["dreamer"])
+    c["dreamer"] = DreamerConfig(**dreamer)
     c["run_dir"] = Path(c["run_dir"]) if c.get("run_dir") else None
     # Runs saved before a field existed load with its default (dummy, primitive_set, ...).
     if c.get("primitive_set") is not None:

@@ -132,3 +132,18 @@ def test_old_configs_without_the_fields_still_load(tmp_path):
     assert loaded.dummy == "3dof" and loaded.primitive_set is None
     assert main(["eval", "--run", str(run), "--episodes", "1"]) == 0
     assert json.loads((run / f"eval_{TASK}.json").read_text())["dummy"] == "3dof"
+
+
+def test_old_configs_keep_the_behaviour_they_were_trained_with(tmp_path):
+    """Fields whose new default changes a run (temperature lr, raw actor, Dreamer envs) load as the old
+    run had them, so resuming it continues the same experiment."""
+    run = train(tiny(tmp_path / "old", "sac", "primitives", total=10))
+    data = json.loads((run / "config.json").read_text())
+    del data["config"]["sac"]["ent_coef_learning_rate"]
+    for key in ("raw_actor_dist", "n_envs"):
+        del data["config"]["dreamer"][key]
+    loaded = config_from_json(data)
+    assert loaded.sac.ent_coef_learning_rate == loaded.sac.learning_rate
+    assert loaded.dreamer.raw_actor_dist == "tanh_normal" and loaded.dreamer.n_envs == 10
+    fresh = config_from_json(json.loads((run / "config.json").read_text()))
+    assert fresh.sac.ent_coef_learning_rate == 1e-4 and fresh.dreamer.raw_actor_dist == "trunc_normal"

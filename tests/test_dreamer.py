@@ -283,3 +283,14 @@ def test_raw_action_resume_equals_uninterrupted(tmp_path):
     a = torch.load(full / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
     b = torch.load(part / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_collection_envs_default_to_the_papers_per_suite():
+    from raps.agents.dreamer.agent import DreamerConfig
+
+    assert DreamerConfig().envs_for("kitchen-microwave") == 5
+    assert DreamerConfig().envs_for("kitchen-multitask-1") == 5
+    assert DreamerConfig().envs_for("metaworld-drawer-close") == 10
+    assert DreamerConfig(n_envs=3).envs_for("kitchen-microwave") == 3
+    with pytest.raises(ValueError, match="dreamer.n_envs"):
+        DreamerConfig(n_envs=0).envs_for("metaworld-drawer-close")

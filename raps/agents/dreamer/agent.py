@@ -78,8 +78,9 @@ class DreamerConfig:
     """Gradient updates per training phase."""
     explore_p_random: float = 0.3
     explore_arg_noise: float = 0.3
-    n_envs: int = 10
-    """Environments collected in lockstep with batched policy calls (the paper: 10; Kitchen 5)."""
+    n_envs: int | None = None
+    """Environments collected in lockstep with batched policy calls. None: the paper's, 5 on Kitchen and
+    10 on the other suites (`DreamerConfig.envs_for`)."""
     raw_actor_dist: Literal["trunc_normal", "tanh_normal"] = "trunc_normal"
     """Actor distribution over raw actions: "trunc_normal" (the paper's Table 2, DreamerV2's: a Normal
     truncated to [-1, 1], exact entropy) or "tanh_normal" (DreamerV1's, this project's earlier actor).
@@ -103,6 +104,14 @@ class DreamerConfig:
         trainer and `raps bench dreamer-throughput` both take their batch from here."""
         sequences, length = primitive_batch(horizon) if hybrid else (50, 50)
         return self.batch_size or sequences, self.batch_length or length
+
+    def envs_for(self, task: str) -> int:
+        """Parallel collection envs for `task`: `n_envs`, or the paper's 5 (Kitchen) / 10 (others)."""
+        if self.n_envs is None:
+            return 5 if task.startswith("kitchen-") else 10
+        if not isinstance(self.n_envs, int) or isinstance(self.n_envs, bool) or self.n_envs < 1:
+            raise ValueError(f"dreamer.n_envs must be a positive integer or None, got {self.n_envs!r}")
+        return self.n_envs
 
 
 class Dreamer(nn.Module):

@@ -131,7 +131,7 @@ def evaluate(agent: Dreamer, env, episodes: int) -> dict:
 def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
     dcfg = dcfg or cfg.dreamer
     torch.manual_seed(cfg.seed)
-    envs = [make_env(cfg, derived, cfg.seed) for _ in range(dcfg.n_envs)]
+    envs = [make_env(cfg, derived, cfg.seed) for _ in range(derived.n_envs)]
     env = envs[0]
     eval_env = make_env(cfg, derived, cfg.seed)
     agent = build_agent(cfg, derived, env, dcfg)
