@@ -367,7 +367,8 @@ def test_learning_benchmark_runs_both_controls_with_the_reward_and_placement_ask
     summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=out, reward="dense", task_seed=3)
     assert set(summary) == {(TASK, "primitives", 0), (TASK, "raw", 0)}
     for control in ("primitives", "raw"):
-        saved = json.loads((out / f"{TASK}-dense-{control}-s0-t3" / "config.json").read_text())["config"]
+        (run,) = (out / "learning-dense-t3-cpu" / "runs").glob(f"{TASK}_s0_{control}_*")  # a sweep's trial
+        saved = json.loads((run / "config.json").read_text())["config"]
         assert (saved["reward"], saved["control"], saved["seed"], saved["task_seed"]) == (
             "dense",
             control,

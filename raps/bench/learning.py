@@ -1,67 +1,58 @@
 """Learning benchmark on CPU from state: SAC over primitives vs SAC over raw actions, equal wall-clock
-budget per run, several seeds and tasks. Runs go in parallel pairs (one torch thread each); results:
-curves (success vs wall-clock / env steps / updates) as PNGs and a table in docs/benchmarks.md."""
+budget per run, several seeds and tasks. A thin use of `raps sweep`: the runs are the trials of a local
+sweep (two at a time, one CPU and one torch thread each) in `bench_out/learning/<sweep name>-cpu/`;
+results: curves (success vs wall-clock / env steps / updates) as PNGs and a table in docs/benchmarks.md."""
 
 from __future__ import annotations
 
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 from raps.analysis.plots import load_metrics, plot_runs
 from raps.bench.common import append_report
 
 
-def _command(
-    task: str,
-    control: str,
-    seed: int,
-    minutes: float,
-    run: Path,
-    reward: str,
-    task_seed: int | None,
-    train_args: tuple[str, ...] = (),
-) -> list[str]:
-    placement = [] if task_seed is None else ["--task-seed", str(task_seed)]
-    return [
-        sys.executable,
-        "-m",
-        "raps.cli",
-        "train",
-        "--task",
-        task,
-        "--algo",
-        "sac",
-        "--control",
-        control,
-        "--obs",
-        "state",
-        "--reward",
-        reward,
-        "--seed",
-        str(seed),
-        "--total-steps",
-        "10000000",
-        "--max-minutes",
-        str(minutes),
-        "--run-dir",
-        str(run),
-        "--force",
-        "--no-progress",
-        "--no-video",
-        "--eval-every",
-        "500" if control == "primitives" else "5000",
-        "--log-every",
-        "250" if control == "primitives" else "2500",
-        "--checkpoint-every",
-        "1000000",
-        "--eval-episodes",
-        "1",
-        *placement,
-        *train_args,
+def _data(
+    tasks, seeds, minutes: float, reward: str, task_seed: int | None, train_args: tuple[str, ...], name: str
+):
+    """The benchmark as an experiment (a mapping, as an experiment file would hold it)."""
+    from raps.sweep.fields import overrides_from_argv, plain
+
+    try:
+        extra = {k: plain(v) for k, v in overrides_from_argv(list(train_args)).items()}
+    except ValueError as e:
+        raise ValueError(f"bad training arguments for the benchmark: {e}") from None
+    base = {
+        "algo": "sac",
+        "obs": "state",
+        "reward": reward,
+        "total_steps": 10_000_000,
+        "max_minutes": minutes,
+        "video": False,
+        "checkpoint_every": 1_000_000,
+        "eval_episodes": 1,
+    }
+    if task_seed is not None:
+        base["task_seed"] = task_seed
+    per_control = {
+        "primitives": {"eval_every": 500, "log_every": 250},
+        "raw": {"eval_every": 5000, "log_every": 2500},
+    }
+    # --train-args win over the benchmark's per-control defaults, as they did on the command line.
+    when = [
+        {"if": {"control": c}, "set": {k: v for k, v in settings.items() if k not in extra}}
+        for c, settings in per_control.items()
     ]
+    return {
+        "name": name,
+        "description": "raps bench learning: SAC primitives vs raw from state",
+        "base": {**base, **extra},
+        "grid": {"task": list(tasks), "seed": list(seeds), "control": ["primitives", "raw"]},
+        "when": when,
+        "resources": {"cpus": 1},
+        "max_failures": 0,
+        "scales": {"cpu": {}},
+    }
 
 
 #: Flags the benchmark sets itself: `--train-args` may not change them (names and reports would lie).
@@ -81,20 +72,6 @@ def _check_train_args(train_args: tuple[str, ...]) -> None:
             )
 
 
-def _check_job(command: list[str]) -> None:
-    """Parse and validate one job's `raps train` arguments without running it."""
-    import tyro
-
-    from raps.train import TrainConfig, validate
-
-    argv = command[command.index("train") + 1 :]
-    try:
-        cfg = tyro.cli(TrainConfig, args=argv, prog="raps train")
-    except SystemExit:
-        raise ValueError(f"bad training arguments for the benchmark: {' '.join(argv)}") from None
-    validate(cfg)
-
-
 def run(
     tasks=("metaworld-drawer-close", "metaworld-sweep-into"),
     seeds=(0, 1, 2),
@@ -106,46 +83,39 @@ def run(
     task_seed: int | None = None,
     train_args: tuple[str, ...] = (),
 ) -> dict:
-    import raps
-    from raps.suites import check_reward
+    import yaml
 
-    # Every job is checked before the first one starts: a bad task would otherwise fail only after hours.
-    tasks = tuple(t.strip() for t in tasks)
-    known = raps.list_tasks()
-    for task in tasks:
-        if task not in known:
-            raise ValueError(f"unknown task {task!r}; registered tasks: {known}")
-        check_reward(task, reward)
-    jobs = [(t, c, s) for t in tasks for s in seeds for c in ("primitives", "raw")]
-    train_args = tuple(train_args)
+    from raps.sweep.experiment import parse
+    from raps.sweep.runner import SweepOptions, run_sweep
+
+    # Every run is checked before the first one starts (the sweep validates all trials up front).
+    tasks, train_args = tuple(t.strip() for t in tasks), tuple(train_args)
     _check_train_args(train_args)
-    # Extra training flags (e.g. --sac.her) name the runs, so that runs with other flags stay apart.
+    # Extra training flags (e.g. --sac.her) name the sweep, so that runs with other flags stay apart.
     flag_tag = re.sub(r"[^A-Za-z0-9.]+", "-", " ".join(train_args)).strip("-")
-    for task, control, seed in jobs:
-        _check_job(_command(task, control, seed, minutes, out / "check", reward, task_seed, train_args))
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    runs = {}
-    for i in range(0, len(jobs), parallel):
-        procs = []
-        for task, control, seed in jobs[i : i + parallel]:
-            name = f"{task}-{reward}" if reward != "sparse" else task
-            name += f"-{control}-s{seed}" + ("" if task_seed is None else f"-t{task_seed}")
-            name += f"-{flag_tag}" if flag_tag else ""
-            path = out / name
-            runs[(task, control, seed)] = path
-            path.parent.mkdir(parents=True, exist_ok=True)
-            log = open(out / f"{name}.log", "w")
-            procs.append(
-                subprocess.Popen(
-                    _command(task, control, seed, minutes, path, reward, task_seed, train_args),
-                    env=env,
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                )
-            )
-        failed = [p.args for p in procs if p.wait() != 0]
-        if failed:
-            raise RuntimeError(f"{len(failed)} training run(s) failed (logs in {out}): {failed}")
+    name = (
+        "learning"
+        + (f"-{reward}" if reward != "sparse" else "")
+        + ("" if task_seed is None else f"-t{task_seed}")
+    )
+    name += f"-{flag_tag}" if flag_tag else ""
+    data = _data(tasks, seeds, minutes, reward, task_seed, train_args, name)
+    exp = parse(data, "cpu", source=yaml.safe_dump(data, sort_keys=False), where="raps bench learning")
+    outcome = run_sweep(
+        exp,
+        SweepOptions(
+            storage=out, max_concurrent=parallel, replace=True, verbose=1, command="raps bench learning"
+        ),
+    )
+    if outcome.failed or outcome.unfinished:
+        raise RuntimeError(
+            f"{len(outcome.failed) + len(outcome.unfinished)} training run(s) failed (logs in "
+            f"{outcome.directory / 'trials'}): {outcome.failed or outcome.unfinished}"
+        )
+    runs = {
+        (t.params["task"], t.params["control"], t.params["seed"]): outcome.directory / "runs" / t.id
+        for t in exp.trials()
+    }
     lines = [
         "| task | control | seed | env steps | updates | final eval success | eval success >= 0.9 at (min) |",
         "|---|---|---|---|---|---|---|",

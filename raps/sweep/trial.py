@@ -156,7 +156,7 @@ def _log_tail(path: Path, lines: int = 15) -> str:
         return ""
 
 
-def _child_env(cpus: float) -> dict:
+def child_env(cpus: float) -> dict:
     threads = str(max(1, int(cpus)))
     # torch (and numpy's BLAS) take their thread count from these: one per CPU the trial holds.
     return {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "PYTHONUNBUFFERED": "1"}
@@ -172,7 +172,7 @@ def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
         argv,
         stdout=log_file,
         stderr=subprocess.STDOUT,
-        env=_child_env(spec["cpus"]),
+        env=child_env(spec["cpus"]),
         preexec_fn=_die_with_parent,
     )
 
@@ -227,7 +227,7 @@ def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
         log_file.write(f"\n=== {_now()} {' '.join(argv)}\n")
         log_file.flush()
         rc = subprocess.call(
-            argv, stdout=log_file, stderr=subprocess.STDOUT, env=_child_env(spec["cpus"]),
+            argv, stdout=log_file, stderr=subprocess.STDOUT, env=child_env(spec["cpus"]),
             preexec_fn=_die_with_parent,
         )  # fmt: skip
         out = ev.output(run, spec["task"])
