@@ -75,7 +75,7 @@ class TorqueImpedance:
         self.dofs = np.array([model.jnt_dofadr[j] for j in joint_ids])
         qpos = np.array([model.jnt_qposadr[j] for j in joint_ids])
         self.torque_limits = np.asarray(config.torque_limits, dtype=np.float64)
-        self._weld = _find_weld(model, config.weld, model.body(arm.config.mocap_body).id)
+        self.weld = _find_weld(model, config.weld, model.body(arm.config.mocap_body).id)
         self._hand = model.body(arm.config.hand_body).id
         self._damping = model.dof_damping[self.dofs].copy()
         # The inertia the integrator realises once the damping is cancelled (see the module docstring).
@@ -99,7 +99,7 @@ class TorqueImpedance:
 
     def engage(self) -> None:
         """Switch the weld off (until the next `mj_resetData`) and hold the current posture."""
-        self.data.eq_active[self._weld] = 0
+        self.data.eq_active[self.weld] = 0
         self.data.qfrc_applied[self.dofs] = 0.0
         self._rest = self.data.qpos[self._qpos].copy()
 

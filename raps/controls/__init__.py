@@ -41,20 +41,23 @@ def vices_control(
 def dmp_control(
     arm: Arm,
     *,
-    translation_step: float,
+    move_range: float,
+    move_steps: int,
     raw_period: int,
     raw_horizon: int,
     success: Callable[[], bool],
 ) -> DmpControl:
     """DMP decisions of `RAW_STEPS_PER_DECISION` raw control periods each, over the low-level steps of a
-    raw episode, reaching as far as that many raw actions (see `raps.controls.dmp`)."""
+    raw episode; the goal offset and weights reach as far as a move primitive travels in a decision's
+    low-level steps (`move_range` over `move_steps`; see `raps.controls.dmp`)."""
     per = RAW_STEPS_PER_DECISION
     if raw_horizon % per:
         raise ValueError(f"the raw horizon {raw_horizon} is not a multiple of {per} raw steps per decision")
+    steps = per * raw_period
     return DmpControl(
         arm,
-        DmpLayout(reach=per * translation_step),
-        decision_steps=per * raw_period,
+        DmpLayout(reach=move_range * steps / move_steps),
+        decision_steps=steps,
         probe_every=raw_period,
         horizon=raw_horizon // per,
         success=success,

@@ -25,8 +25,12 @@ move in (with (g - y0) scaling a move along y could not bulge in z). Integration
 Decisions and horizon follow NDP's T = 5: one decision spans 5 raw control periods (Meta-World 25,
 Kitchen 200 simulator steps, robosuite 5 OSC iterations), and an episode has raw horizon / 5 decisions
 (100, 56, 100), so it covers the raw baseline's low-level steps exactly. The goal offset and the
-weights reach 5 raw actions' translation (Meta-World 5 cm, Kitchen 10 cm, robosuite 5 max deltas) per
-axis, the distance raw control can cover in the same time. Success is probed after every raw control
+weights reach (per axis, in metres) as far as a move primitive travels in a decision's low-level
+steps: its move range over its step budget (Meta-World 0.3 m / 300 steps: 2.5 cm, Kitchen 0.5 m / 300:
+33 cm, robosuite Lift 0.3 m / 100: 1.5 cm, Door 0.3 m / 40: 3.75 cm), a pace the arm's servo is tuned
+to follow (a DMP front-loads its motion: the peak speed of a zero-weight move is ~4.6 reach per
+decision). The raw actions' largest step would not do: robosuite's 5 cm per OSC iteration is a
+controller goal offset, of which the arm covers < 1 cm. Success is probed after every raw control
 period, as often as raw control probes it. Layout, every entry in [-1, 1]:
 
     [goal dx, dy, dz, weights x (N), weights y (N), weights z (N), gripper]

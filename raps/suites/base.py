@@ -112,7 +112,7 @@ class Task:
     #: Simulator steps one native (raw) action runs (its frame skip).
     raw_low_level_steps: int = 1
     #: Largest hand translation (m) and rotation (rad; None: the raw action does not turn the hand) one
-    #: raw action commands; VICES's pose deltas and a DMP decision's reach scale with them.
+    #: raw action commands; VICES's pose deltas scale with them.
     raw_translation: float = 0.0
     raw_rotation: float | None = None
     #: The VICES / DMP control object once `use_low_level_control` built one (None before): its `layout`
@@ -200,14 +200,15 @@ class Task:
 
     def _skill_control(self, control: str):
         timing = {"raw_period": self.raw_low_level_steps, "raw_horizon": self.defaults.raw_horizon}
-        step = self.raw_translation
         if control == "dmp":
-            return dmp_control(self.arm, translation_step=step, success=self.success, **timing)
+            d = self.defaults
+            move = {"move_range": d.move_range, "move_steps": d.low_level_steps["move_delta_ee_pose"]}
+            return dmp_control(self.arm, success=self.success, **move, **timing)
         driver = self.vices_driver()  # before reading `arm`: robosuite rebuilds it
         return vices_control(
             self.arm,
             driver,
-            translation_step=step,
+            translation_step=self.raw_translation,
             rotation_step=self.raw_rotation,
             success=self.success,
             **timing,
