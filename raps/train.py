@@ -45,8 +45,9 @@ class TrainConfig:
     robot: str | None = None
     """robosuite tasks: the arm (default Panda); other suites take None."""
     algo: Literal["dreamer", "sac", "ppo"] = "sac"
-    control: Literal["primitives", "raw", "joint_velocity"] = "primitives"
-    """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only)."""
+    control: Literal["primitives", "raw", "joint_velocity", "vices", "dmp"] = "primitives"
+    """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only); vices, dmp: the
+    paper's skill baselines (variable impedance control, NDP-style DMPs), plain Box actions like raw."""
     obs: Literal["pixels", "state"] = "state"
     reward: Literal["sparse", "dense", "progress"] = "sparse"
     """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite);
@@ -106,10 +107,10 @@ def validate(cfg: TrainConfig) -> None:
 
     if cfg.algo not in ALGOS:
         raise ValueError(f"algo={cfg.algo!r} is not allowed; choose one of {list(ALGOS)}")
-    if cfg.control not in ("primitives", "raw", "joint_velocity"):
+    if cfg.control not in ("primitives", "raw", "joint_velocity", "vices", "dmp"):
         raise ValueError(
-            f"control={cfg.control!r} is not allowed; choose 'primitives', 'raw' or 'joint_velocity' "
-            "(Kitchen)"
+            f"control={cfg.control!r} is not allowed; choose 'primitives', 'raw', 'joint_velocity' "
+            "(Kitchen), 'vices' or 'dmp'"
         )
     if cfg.obs not in ("pixels", "state"):
         raise ValueError(f"obs={cfg.obs!r} is not allowed; choose 'pixels' or 'state'")
