@@ -83,22 +83,42 @@ def suite_of(task: str) -> str:
     return task.split("-", 1)[0]
 
 
-def rate_for(suite: str, algo: str, control: str, obs: str) -> Rate | None:
-    """The measured rate, else the same algorithm / control / observations on another suite (flagged)."""
-    exact = RATES.get((suite, algo, control, obs))
+#: The same for a trial holding a GPU: none measured yet (no GPU was lent to this project's sessions).
+GPU_RATES: dict[tuple[str, str, str, str], Rate] = {}
+
+
+def _lookup(table: dict, suite: str, algo: str, control: str, obs: str) -> Rate | None:
+    exact = table.get((suite, algo, control, obs))
     if exact is not None:
         return exact
-    for (other, a, c, o), rate in RATES.items():
+    for (other, a, c, o), rate in table.items():
         if (a, c, o) == (algo, control, obs):
             return Rate(rate.steps_per_s, f"{suite} not measured: {other}'s rate ({rate.source})")
     return None
+
+
+def rate_for(suite: str, algo: str, control: str, obs: str, gpu: bool = False) -> Rate | None:
+    """The measured rate, else the same algorithm / control / observations on another suite (flagged);
+    a GPU trial without a GPU measurement gets the CPU rate, flagged as an upper bound of its time."""
+    if gpu:
+        rate = _lookup(GPU_RATES, suite, algo, control, obs)
+        if rate is not None:
+            return rate
+        cpu = _lookup(RATES, suite, algo, control, obs)
+        if cpu is not None:
+            return Rate(
+                cpu.steps_per_s,
+                f"no GPU measurement, the CPU rate (an upper bound of the time): {cpu.source}",
+            )
+        return None
+    return _lookup(RATES, suite, algo, control, obs)
 
 
 def trial_cost(trial: Trial) -> TrialCost:
     from raps.sweep.fields import build_config
 
     cfg = build_config(trial.overrides)
-    rate = rate_for(suite_of(cfg.task), cfg.algo, cfg.control, cfg.obs)
+    rate = rate_for(suite_of(cfg.task), cfg.algo, cfg.control, cfg.obs, gpu=trial.gpus > 0)
     budget = f"{cfg.total_steps:,} steps" + (
         f" or {cfg.max_minutes:g} min" if cfg.max_minutes is not None else ""
     )

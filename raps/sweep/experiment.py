@@ -44,7 +44,7 @@ TOP_KEYS = (
     "name", "description", "base", "grid", "when", "resources", "max_failures", "replicates",
     "evaluations", "claims", "scales",
 )  # fmt: skip
-SCALE_KEYS = ("description", "base", "grid", "when", "resources", "max_failures", "evaluations")
+SCALE_KEYS = ("description", "base", "grid", "when", "resources", "max_failures", "evaluations", "claims")
 RESOURCE_KEYS = ("cpus", "gpus")
 EVAL_KEYS = ("name", "task", "robot", "seed", "episodes", "checkpoint")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
@@ -140,8 +140,8 @@ def _merge(name: str, top: dict, scale: dict) -> dict:
         elif key in ("base", "grid", "resources"):
             _mapping(value, f"{name}: scales.{key}")
             top[key] = {**_mapping(top[key], f"{name}: {key}"), **value}
-        elif key in ("when",):
-            top[key] = list(top[key] or []) + list(value or [])
+        elif key in ("when", "claims", "evaluations"):
+            top[key] = list(top[key] or []) + list(value or [])  # the scale's come after the file's
         else:
             top[key] = value
     return top
@@ -186,7 +186,7 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
     max_failures = merged.get("max_failures", 1)
     if not isinstance(max_failures, int) or isinstance(max_failures, bool) or max_failures < 0:
         raise ValueError(f"{where}: max_failures must be an integer >= 0, got {max_failures!r}")
-    replicates = tuple(merged.get("replicates", ["seed"]))
+    replicates = tuple(merged.get("replicates", ["seed"] if "seed" in grid else []))
     for axis in replicates:
         if axis not in grid:
             raise ValueError(f"{where}: replicate axis {axis!r} is not a grid axis; axes: {list(grid)}")

@@ -1,0 +1,30 @@
+# Ablation (appendix B, Fig. 15): the dummy primitive with 3-DOF (position) or 6-DOF (position + roll-pitch-yaw) control, Kitchen.
+name: ablation-6dof-dummy
+description: >-
+  Kitchen subtasks over primitives with the 3-DOF dummy primitive (the paper's default) and a 6-DOF one.
+base:
+  reward: sparse
+  control: primitives
+grid:
+  task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle, kitchen-hinge-cabinet,
+         kitchen-top-left-burner, kitchen-bottom-left-burner, kitchen-light-switch]
+  dummy: [3dof, 6dof]
+  seed: [0, 1, 2]
+max_failures: 1
+claims:
+  - claim: A 6-DOF dummy primitive performs about the same as the 3-DOF one (Fig. 15; within 0.2)
+    left: {dummy: 6dof}
+    op: "~"
+    tolerance: 0.2
+    right: {dummy: 3dof}
+scales:
+  cpu:
+    # SAC from state, 15 minutes a run, two at a time (42 runs: ~5.3 h).
+    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
+           eval_every: 500, log_every: 250, eval_episodes: 1, checkpoint_every: 5000}
+    resources: {cpus: 1}
+  full:
+    # Dreamer from 64x64 pixels, the Kitchen budget of the original code (300k primitive steps).
+    base: {algo: dreamer, obs: pixels, total_steps: 300000, eval_every: 10000, log_every: 5000,
+           eval_episodes: 5, checkpoint_every: 50000}
+    resources: {cpus: 4, gpus: 0.5}
