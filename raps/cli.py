@@ -18,6 +18,7 @@ BENCHES = (
     "robosuite-episode",
     "robosuite-scripted",
     "sweep-overhead",
+    "skills-overhead",
     "all",
 )
 
@@ -65,6 +66,10 @@ def _bench(args) -> int:
 
             bench = rs_bench.overhead if name == "robosuite-overhead" else rs_bench.episode
             bench(args.task or "robosuite-lift", robot=args.robot or "Panda")
+        elif name == "skills-overhead":
+            from raps.bench import skills_overhead
+
+            skills_overhead.run(tuple(args.task.split(",")) if args.task else skills_overhead.DEFAULT_TASKS)
         elif name == "sweep-overhead":
             from raps.bench import sweep_overhead
 
@@ -130,6 +135,14 @@ def _plot(args) -> int:
 def _tasks(args) -> int:
     import raps
 
+    if args.controls:
+        from raps.suites import SUITES, available_suites
+
+        for suite in [args.suite] if args.suite else available_suites():
+            raps.list_tasks(suite)  # the same check of the suite name
+            entry = SUITES[suite]
+            print(f"{suite}: {', '.join(getattr(entry.load(), entry.task_class).controls)}")
+        return 0
     print("\n".join(raps.list_tasks(args.suite)))
     return 0
 
@@ -238,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep_commands(sub)
     tasks = sub.add_parser("tasks", help="list the registered task ids")
     tasks.add_argument("--suite", default=None)
+    tasks.add_argument(
+        "--controls", action="store_true", help="list each suite's control modes instead of its task ids"
+    )
     tasks.set_defaults(func=_tasks)
     return parser
 

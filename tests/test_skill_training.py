@@ -54,3 +54,12 @@ def test_derived_defaults(control):
     derived = derive(cfg)
     # VICES keeps the raw horizon; DMP decisions span 5 raw steps (280 / 5); both discount like raw.
     assert derived.horizon == {"vices": 280, "dmp": 56}[control] and derived.gamma == 0.99
+
+
+def test_raps_tasks_lists_each_suites_controls(capsys):
+    from raps.cli import main
+
+    assert main(["tasks", "--controls", "--suite", "kitchen"]) == 0
+    assert capsys.readouterr().out.strip() == "kitchen: primitives, raw, joint_velocity, vices, dmp"
+    assert main(["tasks", "--controls", "--suite", "metaworld"]) == 0
+    assert capsys.readouterr().out.strip() == "metaworld: primitives, raw, vices, dmp"
