@@ -185,6 +185,8 @@ class DmpControl:
         self.action_space = spaces.Box(-1.0, 1.0, (layout.size,), np.float32)
         #: The last decision's planned path (low-level steps x 3, world frame, m), for tests and plots.
         self.last_path: np.ndarray | None = None
+        #: Called after every low-level step with the number of steps just run (1), e.g. to record.
+        self.on_step: Callable[[int], None] | None = None
 
     def reset(self) -> None:
         self.last_path = None
@@ -207,4 +209,6 @@ class DmpControl:
             arm.step(1)
             if not success and k % self.probe_every == 0:
                 success = bool(self._success())
+            if self.on_step is not None:
+                self.on_step(1)
         return success

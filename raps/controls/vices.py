@@ -148,6 +148,8 @@ class VicesControl:
         self.low_level_steps, self.horizon, self._success = int(period), int(horizon), success
         self.action_space = spaces.Box(-1.0, 1.0, (layout.size,), np.float32)
         self._held_quat = np.array([1.0, 0.0, 0.0, 0.0])
+        #: Called after every action with the low-level steps it ran, e.g. to record.
+        self.on_step: Callable[[int], None] | None = None
 
     def reset(self) -> None:
         """After the task's reset: engage the impedance law and hold the hand's current orientation."""
@@ -175,4 +177,6 @@ class VicesControl:
     def step(self, action: np.ndarray) -> bool:
         target, quat, kp, zeta, gripper = self.decode(action)
         self.driver.run(target, quat, kp, zeta, gripper, self.low_level_steps)
+        if self.on_step is not None:
+            self.on_step(self.low_level_steps)
         return bool(self._success())
