@@ -5,8 +5,8 @@ solution.
     python scripts/skills_video.py --out skills_videos [--size 256] [--seed 0]
 
 Writes <out>/<control>-<task>.mp4, played back in real time (30 frames per simulated second, taken
-between low-level steps: inside a DMP decision, after each VICES action), and prints each episode's
-success and number of actions.
+between low-level steps: inside a DMP decision, after each VICES action, repeated where an action
+outlasts a frame), and prints each episode's success and number of actions.
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ def record(task_id: str, control: str, out: Path, size: int, seed: int) -> tuple
 
     def on_step(steps: int) -> None:
         clock["since_frame"] += steps * step_seconds
-        if clock["since_frame"] >= 1.0 / FPS:
-            frames.append(env.render())
-            clock["since_frame"] = 0.0
+        due = int(clock["since_frame"] * FPS)  # a VICES action can outlast a frame (Kitchen: 80 ms)
+        if due:
+            frames.extend([env.render()] * due)
+            clock["since_frame"] -= due / FPS
 
     u.task.skill.on_step = on_step
     success, used = run_skill_solution(env, task_id)
