@@ -112,6 +112,23 @@ def configure_fast(model: mujoco.MjModel, width: int, height: int) -> None:
 
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 _EXIT_HOOK = False
+#: The process that made this module's first GL context. Offscreen GL does not survive fork: a child
+#: forked after its parent made a context (e.g. by `AsyncVectorEnv`'s default "fork" start method, after
+#: the parent built a pixel env to read its spaces) hangs in Mesa's rasterizer threads at its first frame.
+_GL_PID: int | None = None
+
+
+def _check_gl_not_inherited() -> None:
+    global _GL_PID
+    if _GL_PID is None:
+        _GL_PID = os.getpid()
+    elif _GL_PID != os.getpid():
+        raise RuntimeError(
+            "rendering in a process forked after its parent rendered hangs (offscreen GL does not survive "
+            "fork); start such processes with 'spawn' or 'forkserver', e.g. gymnasium.make_vec(..., "
+            "vectorization_mode='async', vector_kwargs={'context': 'spawn'}) or "
+            "AsyncVectorEnv(env_fns, context='spawn')"
+        )
 
 
 def _close_all() -> None:
@@ -145,6 +162,7 @@ class FastRenderer:
         else:
             model.vis.global_.offwidth = max(int(width), int(model.vis.global_.offwidth))
             model.vis.global_.offheight = max(int(height), int(model.vis.global_.offheight))
+        _check_gl_not_inherited()
         self._renderer = mujoco.Renderer(model, height=int(height), width=int(width))
         if fast:
             flags = self._renderer.scene.flags

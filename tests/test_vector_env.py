@@ -1,6 +1,7 @@
 """Gymnasium vector envs over raps envs: every info key has one type and shape per env and control mode
 (DESIGN.md section 2), so `SyncVectorEnv`, `AsyncVectorEnv` and `gymnasium.make_vec` stack infos."""
 
+import multiprocessing
 from contextlib import contextmanager
 from functools import partial
 
@@ -188,3 +189,43 @@ def test_vector_env_runs_robosuite_primitive_episodes(mode):
 def test_vector_env_runs_low_level_episodes(task, control, mode, horizon):
     with closing(build_vector_env(mode, task, 2, control=control, horizon=horizon)) as envs:
         run_episode(envs, ARGS_SIZE[task, control])
+
+
+def test_async_pixel_envs_run_in_spawned_workers():
+    envs = gym.make_vec(
+        "raps/metaworld-drawer-close-v0",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+        obs="pixels",
+    )
+    with closing(envs):
+        envs.reset(seed=0)
+        obs, *_, info = envs.step(envs.action_space.sample())
+        assert obs.shape == (2, 64, 64, 3) and obs.dtype == np.uint8 and obs.std() > 10
+        assert info["args"].shape == (2, 4)
+
+
+def _build_pixel_env(queue) -> None:
+    try:
+        raps.make("metaworld-drawer-close", obs="pixels")
+        queue.put("built")
+    except RuntimeError as e:
+        queue.put(str(e))
+
+
+def test_pixel_env_forked_after_rendering_fails_fast_instead_of_hanging():
+    """AsyncVectorEnv's default start method forks after the parent built (and rendered) an env; offscreen
+    GL then hangs in the child, so the child's renderer raises and names the way out."""
+    raps.make("metaworld-drawer-close", obs="pixels").close()  # this process renders
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_build_pixel_env, args=(queue,))
+    child.start()
+    child.join(timeout=30)
+    hung = child.is_alive()
+    if hung:
+        child.terminate()
+        child.join()
+    assert not hung, "the forked child hung building a pixel env"
+    assert "'spawn'" in queue.get(timeout=5)
