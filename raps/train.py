@@ -136,6 +136,12 @@ def validate(cfg: TrainConfig) -> None:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
     cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
+    rate = cfg.sac.ent_coef_learning_rate
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < math.inf:
+        raise ValueError(f"sac.ent_coef_learning_rate must be a positive finite number, got {rate!r}")
+    size = cfg.sac.buffer_size
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
+        raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
     _validate_primitives(cfg)
     _validate_exploration(cfg)
     _validate_demos(cfg, tasks)

@@ -162,3 +162,30 @@ def test_temperature_learns_at_its_own_rate_through_training_and_reload(tmp_path
 def test_bad_temperature_learning_rate(bad):
     with pytest.raises(ValueError, match="ent_coef_learning_rate must be a positive finite number"):
         _pixel_sac(ent_coef_learning_rate=bad)
+
+
+def test_replay_capacity_defaults_fit_pixels_in_memory():
+    from raps.agents.sb3 import replay_capacity
+
+    assert replay_capacity(SACConfig(), "state") == 1_000_000
+    assert replay_capacity(SACConfig(), "pixels") == 100_000  # RAD/CURL's; 1M frames would need ~98 GB
+    assert replay_capacity(SACConfig(buffer_size=500), "pixels") == 500
+
+
+@pytest.mark.parametrize(
+    "sac, match",
+    [
+        ({"ent_coef_learning_rate": 0.0}, "ent_coef_learning_rate"),
+        ({"ent_coef_learning_rate": float("nan")}, "ent_coef_learning_rate"),
+        ({"buffer_size": 0}, "buffer_size"),
+    ],
+)
+def test_bad_sac_rates_and_sizes_fail_before_a_run_directory(tmp_path, sac, match):
+    import dataclasses
+
+    from raps.train import TrainConfig, validate
+
+    cfg = TrainConfig(run_dir=tmp_path / "run", sac=dataclasses.replace(SACConfig(), **sac))
+    with pytest.raises(ValueError, match=match):
+        validate(cfg)
+    assert not (tmp_path / "run").exists()

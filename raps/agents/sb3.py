@@ -33,7 +33,9 @@ class SACConfig:
     ent_coef_learning_rate: float = 1e-4
     """Learning rate of the entropy temperature (alpha; Table 3: 1e-4), when it is learned."""
     batch_size: int = 512
-    buffer_size: int = 1_000_000
+    buffer_size: int | None = None
+    """Replay capacity in transitions. None: 1,000,000 from state; 100,000 from pixels (RAD/CURL's:
+    a frame-stacked 64x64 observation is 49 KB, stored as obs and next obs, so 1M would need ~98 GB)."""
     learning_starts: int = 2500
     """Random warm-up steps before the first update."""
     tau: float = 0.01
@@ -368,6 +370,13 @@ class SuccessStore:
         return self.obs[idx], self.actions[idx], self.masks[idx]
 
 
+def replay_capacity(cfg: SACConfig, obs: str) -> int:
+    """`cfg.buffer_size`, or its default for the observation kind."""
+    if cfg.buffer_size is None:
+        return 100_000 if obs == "pixels" else 1_000_000
+    return cfg.buffer_size
+
+
 def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str):
     her: dict = {}
     if cfg.her:
@@ -391,7 +400,7 @@ def make_sac(cfg: SACConfig, env, obs: str, gamma: float, seed: int, device: str
         **her,
         learning_rate=cfg.learning_rate,
         ent_coef_learning_rate=cfg.ent_coef_learning_rate,
-        buffer_size=cfg.buffer_size,
+        buffer_size=replay_capacity(cfg, obs),
         learning_starts=cfg.learning_starts,
         batch_size=cfg.batch_size,
         tau=cfg.tau,
