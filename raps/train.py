@@ -135,13 +135,7 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
-    cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
-    rate = cfg.sac.ent_coef_learning_rate
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < math.inf:
-        raise ValueError(f"sac.ent_coef_learning_rate must be a positive finite number, got {rate!r}")
-    size = cfg.sac.buffer_size
-    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
-        raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
+    _validate_algo_sizes(cfg)
     _validate_primitives(cfg)
     _validate_exploration(cfg)
     _validate_demos(cfg, tasks)
@@ -232,6 +226,16 @@ def _validate_suite_primitives(cfg: TrainConfig, names: tuple[str, ...] | None) 
         raise ValueError(
             f"dummy='6dof' turns the hand; {cfg.task}'s OSC position control does not (use '3dof' or 'none')"
         )
+
+
+def _validate_algo_sizes(cfg: TrainConfig) -> None:
+    cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
+    rate = cfg.sac.ent_coef_learning_rate
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < math.inf:
+        raise ValueError(f"sac.ent_coef_learning_rate must be a positive finite number, got {rate!r}")
+    size = cfg.sac.buffer_size
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
+        raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
 
 
 def _validate_her(cfg: TrainConfig) -> None:
