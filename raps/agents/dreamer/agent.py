@@ -87,9 +87,9 @@ class DreamerConfig:
     Primitive arguments are tanh-normal either way (see HybridActor)."""
     compile: bool = False
     """torch.compile the world-model loss (CPU inductor). Measured on 2 CPU cores, 64x64 pixels, batch
-    417 x 6 (the throughput benchmark's batch then; training's is 500 x 6): ~100 s to compile for ~4% per
-    update (pays off after ~170 updates), so off by default. Compiled code draws the RSSM's noise with
-    inductor's own RNG, so its numbers differ from eager's."""
+    417 sequences x 6 (the throughput benchmark's batch then; training's is 500 x 6): ~100 s to compile
+    for ~4% per update (pays off after ~170 updates), so off by default. Compiled code draws the RSSM's
+    noise with inductor's own RNG, so its numbers differ from eager's."""
 
     def __post_init__(self):
         if self.raw_actor_dist not in RAW_ACTOR_DISTS:
