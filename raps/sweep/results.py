@@ -6,7 +6,7 @@
 - `summary.csv`: one row per cell (the grid without the replicate axes, e.g. seeds): trials, failures,
   final and best eval success mean and std over the replicates, the env steps / wall-clock / updates at
   which each first reached eval success 0.5 and 0.9 (mean and std over those that did, and how many did),
-  the budget used, and the success of each post-training evaluation.
+  the budget used, the success of each post-training evaluation, and the failed trials' errors.
 
 Standard deviations are sample deviations (n - 1); blank for a single value."""
 
@@ -142,7 +142,7 @@ def _fmt(value) -> str:
     if value is None:
         return ""
     if isinstance(value, float):
-        return f"{value:.6g}"
+        return f"{value:.10g}"
     return str(value)
 
 
@@ -166,7 +166,7 @@ def results_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
         base = {
             "trial_id": record.id,
             "status": record.status,
-            "error": record.error.splitlines()[0] if record.error else "",
+            "error": _first_line(record.error),
             "node_id": record.node_id,
             "node_ip": record.node_ip,
             **{a: param_text(record.params.get(a)) for a in axes},
@@ -194,6 +194,7 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
             columns += [f"{x}_to_{thr}_mean", f"{x}_to_{thr}_std"]
     columns += [f"final_{x}_mean" for x in X_AXES]
     columns += [c for n in eval_names for c in (f"{n}_success_mean", f"{n}_success_std")]
+    columns.append("errors")
     out = []
     for key, members in cells.items():
         finished = [r for r in members if r.status == "done"]
@@ -212,8 +213,14 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
             row[f"final_{x}_mean"] = _fmt(mean_std(values)[0]) if values else ""
         for n in eval_names:
             _put(row, f"{n}_success", [m[f"{n}_success"] for m in metrics if f"{n}_success" in m])
+        row["errors"] = "; ".join(f"{r.id}: {_first_line(r.error)}" for r in members if r.error)
         out.append(row)
     return columns, out
+
+
+def _first_line(error: str) -> str:
+    lines = error.strip().splitlines()
+    return lines[0] if lines else ""
 
 
 def _put(row: dict, name: str, values: list[float]) -> None:

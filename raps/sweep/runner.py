@@ -50,7 +50,7 @@ class SweepOptions:
     """Move an existing sweep directory aside (`<dir>.old-<time>`) and start over (benchmarks)."""
     num_cpus: int | None = None
     """Local Ray only: CPUs it may hand out (default: all of this machine's)."""
-    poll_seconds: float = 1.0
+    poll_seconds: float = 0.5
     """How often a trial looks for new metrics rows to report."""
     verbose: int = 1
     """Ray Tune's console output: 0 silent, 1 status table, 2 every result."""
@@ -289,6 +289,7 @@ def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOp
             param_space={"trial": tune.grid_search([t.id for t in trials])},
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=options.max_concurrent,
+                reuse_actors=True,  # a trial's actor only waits on its raps train: no state to carry over
                 trial_dirname_creator=_dirname,
                 trial_name_creator=_dirname,
             ),

@@ -1,0 +1,318 @@
+"""Experiment files, trial ids, results tables, claims and the report, without Ray (fast)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("yaml")
+
+from raps.sweep import fields  # noqa: E402
+from raps.sweep.claims import evaluate_claims  # noqa: E402
+from raps.sweep.experiment import load, parse  # noqa: E402
+from raps.sweep.results import TrialRecord, summary_rows, trial_metrics, write_results  # noqa: E402
+
+EXPERIMENTS = sorted(Path(__file__).resolve().parents[1].glob("experiments/*.yaml"))
+
+
+def _data(**changes) -> dict:
+    data = {
+        "name": "unit",
+        "base": {"algo": "sac", "obs": "state", "total_steps": 20, "sac.batch_size": 16},
+        "grid": {"task": ["metaworld-drawer-close", "metaworld-reach"], "control": ["primitives", "raw"]},
+        "scales": {"cpu": {"grid": {"seed": [0, 1]}}, "full": {"base": {"obs": "pixels"}}},
+    }
+    data.update(changes)
+    return data
+
+
+def test_fields_are_read_from_the_train_config_by_dotted_name():
+    names = fields.settable_fields()
+    # Nested configs flattened; fields another module adds show up without a list kept here.
+    for name in ("task", "seed", "task_seed", "sac.batch_size", "ppo.n_envs", "dreamer.lambda_", "dummy"):
+        assert name in names
+    assert "run_dir" not in names and "resume" not in names
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"task": "metaworld-sweep-into", "task_seed": None, "video": False},
+        {"sac.net_arch": (64, 64), "dreamer.lambda_": 0.9, "sac.her": True, "max_minutes": 1.5},
+        {"primitive_set": ("grasp", "lift"), "dummy": "none", "robot": None, "sac.gamma": 0.9},
+    ],
+)
+def test_argv_round_trip_through_raps_train(overrides):
+    cfg = fields.build_config(overrides)
+    assert fields.parse_argv(fields.to_argv(overrides)) == cfg
+    assert fields.overrides_from_argv(fields.to_argv(overrides)) == {
+        k: v for k, v in overrides.items() if fields._get(fields.build_config({}), k) != v
+    }
+
+
+def test_scales_merge_and_trials_are_the_grid_product():
+    cpu, full = parse(_data(), "cpu"), parse(_data(), "full")
+    assert [len(e.trials()) for e in (cpu, full)] == [8, 4]
+    assert cpu.replicates == ("seed",) and full.replicates == ()
+    assert {t.params["seed"] for t in cpu.trials()} == {0, 1}
+    assert all(t.overrides["obs"] == "pixels" for t in full.trials())
+
+
+def test_trial_ids_are_deterministic_readable_and_change_with_any_setting():
+    a, b = parse(_data(), "cpu").trials(), parse(_data(), "cpu").trials()
+    assert [t.id for t in a] == [t.id for t in b]
+    assert a[0].id.startswith("metaworld-drawer-close_primitives_s0_")
+    changed = _data(base={"algo": "sac", "obs": "state", "total_steps": 21, "sac.batch_size": 16})
+    assert not {t.id for t in a} & {t.id for t in parse(changed, "cpu").trials()}
+
+
+def test_when_rules_set_fields_for_matching_trials_only():
+    exp = parse(_data(when=[{"if": {"control": "raw"}, "set": {"horizon": 10}}]), "cpu")
+    horizons = {t.params["control"]: t.overrides.get("horizon") for t in exp.trials()}
+    assert horizons == {"primitives": None, "raw": 10}
+    assert "--horizon" in next(t for t in exp.trials() if t.params["control"] == "raw").argv
+
+
+@pytest.mark.parametrize(
+    "changes,match",
+    [
+        (
+            {"base": {"sac.batch_sise": 16}},
+            r"unknown field 'sac.batch_sise'; allowed fields: \[.*'sac.batch_size'",
+        ),
+        (
+            {"grid": {"task": ["metaworld-nope"]}},
+            r"unknown task\(s\) \['metaworld-nope'\]; registered tasks: \[",
+        ),
+        (
+            {"grid": {"control": ["primitives", "joystick"]}},
+            r"control: 'joystick' is not allowed; choose one of",
+        ),
+        ({"base": {"total_steps": 2.5}}, r"total_steps: expected an integer"),
+        ({"base": {"run_dir": "x"}}, r"set by the sweep"),
+        ({"base": {"seed": 1}, "grid": {"seed": [0]}}, r"both a base field and a grid axis"),
+        ({"resources": {"cpus": 0}}, r"resources.cpus must be a number > 0"),
+        ({"resources": {"gpu": 1}}, r"unknown key\(s\) \['gpu'\]; allowed keys: \['cpus', 'gpus'\]"),
+        ({"extra": 1}, r"unknown key\(s\) \['extra'\]"),
+        ({"grid": {"task": []}}, r"non-empty list"),
+        ({"when": [{"if": {"algo": "sac"}, "set": {}}]}, r"names 'algo', not a grid axis"),
+        ({"base": {"algo": "sac", "sac.her": True}}, r"sac.her"),  # raps train's own validation
+        (
+            {"claims": [{"claim": "x", "left": {"control": "vices"}, "op": ">", "right": 0}]},
+            r"not in the grid",
+        ),
+        (
+            {"claims": [{"claim": "x", "metric": "nope", "left": {}, "op": ">", "right": 0}]},
+            r"unknown metric",
+        ),
+        ({"claims": [{"claim": "x", "left": {}, "op": "=>", "right": 0}]}, r"op '=>' is not allowed"),
+    ],
+)
+def test_bad_experiments_are_rejected_naming_what_is_allowed(changes, match):
+    data = _data(**changes)
+    if "grid" in changes:
+        data["grid"] = {**_data()["grid"], **changes["grid"]}
+    with pytest.raises(ValueError, match=match):
+        parse(data, "cpu").trials()
+
+
+def test_an_unknown_scale_is_rejected():
+    with pytest.raises(ValueError, match=r"scale 'gpu' is not allowed; choose one of \['cpu', 'full'\]"):
+        parse(_data(), "gpu")
+    with pytest.raises(ValueError, match=r"has no 'full' scale"):
+        parse({**_data(), "scales": {"cpu": {}}}, "full")
+
+
+@pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("scale", ["cpu", "full"])
+def test_every_experiment_file_is_valid_at_both_scales(path, scale):
+    exp = load(path, scale)  # fields, values, tasks, rules and claims (the trials' own checks: below)
+    assert exp.grid and exp.scale == scale
+    if scale == "full":
+        assert exp.base.get("obs") == "pixels" and exp.gpus > 0
+    else:
+        assert exp.base.get("obs") == "state" and exp.gpus == 0
+
+
+def test_an_experiment_file_expands_into_valid_trials_with_a_cost():
+    from raps.sweep.cost import dry_run_text
+
+    exp = load(Path(__file__).resolve().parents[1] / "experiments" / "metaworld-six.yaml", "cpu")
+    text = dry_run_text(exp, concurrency=2)
+    assert len(exp.trials()) == 36 and "25 steps/s: docs/benchmarks.md" in text
+    assert "9.0 trial-hours" in text  # 36 runs of 15 minutes
+
+
+def _record(tid, params, rows, status="done", evaluations=None):
+    return TrialRecord(tid, params, status, rows=rows, evaluations=evaluations or {})
+
+
+def _rows(successes, steps=10, extra=None):
+    out = []
+    for i, s in enumerate(successes):
+        row = {"env_steps": str(steps * (i + 1)), "wall_time": str(1.5 * (i + 1)), "updates": str(5 * i)}
+        row.update({"eval_success": "" if s is None else str(s), **(extra or {})})
+        out.append(row)
+    return out
+
+
+def test_trial_metrics_final_best_and_first_reach():
+    m = trial_metrics(_record("a", {}, _rows([0.0, None, 0.6, 1.0, 0.2])))
+    assert (m["final_success"], m["best_success"]) == (0.2, 1.0)
+    assert (m["env_steps_to_0.5"], m["wall_time_to_0.5"], m["updates_to_0.5"]) == (30.0, 4.5, 10.0)
+    assert m["env_steps_to_0.9"] == 40.0 and m["final_env_steps"] == 50.0
+    assert trial_metrics(_record("b", {}, _rows([0.0, 0.4])))["env_steps_to_0.5"] == math.inf
+
+
+def test_summary_averages_over_seeds_and_counts_failures():
+    sweep = {"axes": ["task", "seed"], "replicates": ["seed"]}
+    records = [
+        _record("a", {"task": "t", "seed": 0}, _rows([0.0, 1.0])),
+        _record("b", {"task": "t", "seed": 1}, _rows([0.5, 0.5])),
+        _record("c", {"task": "t", "seed": 2}, _rows([0.0]), status="failed"),
+    ]
+    _, (row,) = summary_rows(sweep, records)
+    assert (row["trials"], row["failures"]) == (3, 1)
+    assert float(row["final_success_mean"]) == 0.75
+    assert float(row["final_success_std"]) == pytest.approx(math.sqrt(0.125))
+    assert row["reached_0.5"] == "2/2" and float(row["env_steps_to_0.5_mean"]) == 15.0
+    assert (
+        row["reached_0.9"] == "1/2"
+        and float(row["env_steps_to_0.9_mean"]) == 20.0
+        and row["env_steps_to_0.9_std"] == ""
+    )
+
+
+def _claim_records():
+    out = []
+    for task, prim, raw in (("t1", 1.0, 0.0), ("t2", 0.8, 0.2), ("t3", 0.0, 0.5)):
+        for seed in (0, 1):
+            out.append(
+                _record(
+                    f"{task}p{seed}", {"task": task, "control": "primitives", "seed": seed}, _rows([prim])
+                )
+            )
+            out.append(
+                _record(f"{task}r{seed}", {"task": task, "control": "raw", "seed": seed}, _rows([raw]))
+            )
+    return out
+
+
+@pytest.mark.parametrize(
+    "claim,holds,measured",
+    [
+        ({"left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}, "yes", "2/3 hold"),
+        (
+            {"left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}, "holds": "all"},
+            "no",
+            "2/3",
+        ),
+        ({"left": {"control": "raw"}, "op": ">", "right": 0.4, "holds": 1}, "yes", "1/3 hold"),
+        (
+            {"left": {"control": "primitives", "task": "t2"}, "op": "~", "right": 0.85, "tolerance": 0.1},
+            "yes",
+            "1/1",
+        ),
+        (
+            {"left": {"control": "primitives"}, "op": "<", "right": {"control": "raw"}, "over": None},
+            "no",
+            "0/1",
+        ),
+    ],
+)
+def test_claims_are_checked_per_task_against_the_finished_trials(claim, holds, measured):
+    grid = {"task": ["t1", "t2", "t3"], "control": ["primitives", "raw"], "seed": [0, 1]}
+    (result,) = evaluate_claims([{"claim": "c", **claim}], list(grid), grid, _claim_records())
+    assert result.holds == holds and result.measured.startswith(measured)
+
+
+def test_a_claim_without_finished_trials_is_not_tested():
+    grid = {"task": ["t1"], "control": ["primitives", "raw"]}
+    records = [_record("a", {"task": "t1", "control": "primitives"}, _rows([1.0]), status="failed")]
+    claim = {"claim": "c", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
+    assert evaluate_claims([claim], list(grid), grid, records)[0].holds == "not tested"
+
+
+def _fake_sweep(directory: Path, with_usage: bool) -> None:
+    """A sweep directory as `raps sweep` leaves it, with hand-written run directories."""
+    data = _data(
+        claims=[
+            {"claim": "prims win", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
+        ]
+    )
+    exp = parse(data, "cpu")
+    import yaml
+
+    directory.mkdir(parents=True)
+    (directory / "experiment.yaml").write_text(yaml.safe_dump(data))
+    trials = {}
+    for i, t in enumerate(exp.trials()):
+        trials[t.id] = {"params": t.params, "command": t.command(directory / "runs" / t.id)}
+        run, state = directory / "runs" / t.id, directory / "trials" / t.id
+        run.mkdir(parents=True)
+        state.mkdir(parents=True)
+        usage = {"eval_usage_grasp": "3", "eval_usage_lift": "2", "eval_unique_primitives": "2.0"}
+        columns = ["env_steps", "wall_time", "updates", "eval_success"] + (list(usage) if with_usage else [])
+        success = 1.0 if t.params["control"] == "primitives" else 0.0
+        with open(run / "metrics.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=columns)
+            writer.writeheader()
+            for step in (10, 20):
+                writer.writerow(
+                    {
+                        "env_steps": step,
+                        "wall_time": step / 10 + i,
+                        "updates": step // 2,
+                        "eval_success": success * step / 20,
+                        **(usage if with_usage else {}),
+                    }
+                )
+        (state / "done.json").write_text(json.dumps({"evaluations": {}}))
+        (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n1", "node_ip": "1.2.3.4"}]}))
+    sweep = {
+        "name": "unit",
+        "scale": "cpu",
+        "axes": exp.axes,
+        "replicates": ["seed"],
+        "trials": trials,
+        "invocations": [{"command": "raps sweep unit.yaml", "cluster": {"nodes": [], "ray": "x"}}],
+    }
+    (directory / "sweep.json").write_text(json.dumps(sweep))
+
+
+@pytest.mark.parametrize("with_usage", [True, False])
+def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
+    from raps.sweep.report import write_report
+
+    _fake_sweep(tmp_path / "s", with_usage)
+    report = write_report(tmp_path / "s", tmp_path / "out")
+    text = report.read_text()
+    assert "| prims win |" in text and "| yes |" in text  # primitives 1.0 vs raw 0.0 on both tasks
+    assert "raps sweep unit.yaml" in text and "raps train" in text
+    figures = {p.name for p in (tmp_path / "out").glob("*.png")}
+    assert {
+        "curves_env_steps.png",
+        "curves_wall_time.png",
+        "curves_updates.png",
+        "final_success.png",
+    } <= figures
+    assert ("usage_primitives.png" in figures) == with_usage and (
+        "unique_primitives.png" in figures
+    ) == with_usage
+    assert ("No primitive-usage figures" in text) != with_usage
+    rows = list(csv.DictReader(open(tmp_path / "s" / "results.csv")))
+    assert len(rows) == 16 and {r["status"] for r in rows} == {"done"}
+
+
+def test_results_rows_copy_each_trials_metrics(tmp_path):
+    _fake_sweep(tmp_path / "s", with_usage=True)
+    write_results(tmp_path / "s")
+    rows = list(csv.DictReader(open(tmp_path / "s" / "results.csv")))
+    for row in rows:
+        run = tmp_path / "s" / "runs" / row["trial_id"]
+        own = [r for r in csv.DictReader(open(run / "metrics.csv")) if r["env_steps"] == row["env_steps"]]
+        assert len(own) == 1 and all(row[k] == v for k, v in own[0].items())
