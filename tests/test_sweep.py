@@ -23,7 +23,9 @@ pytest.importorskip("yaml")
 
 from raps.sweep.results import VOLATILE_COLUMNS  # noqa: E402
 
-# Two rows per trial (steps 10, 20), a checkpoint at each, an evaluation at each.
+# A metrics row, an evaluation and a checkpoint every 10 env steps: raw trials (horizon 10) end at 20,
+# primitive ones at 80, so that a driver killed while one runs leaves it mid-run (the kill reaches the
+# trial's raps train ~2 s later).
 TINY_BASE = """
 base:
   algo: sac
@@ -50,6 +52,8 @@ grid:
 when:
   - if: {{control: raw}}
     set: {{horizon: 10}}
+  - if: {{control: primitives}}
+    set: {{total_steps: 80}}
 claims:
   - claim: primitives beat raw actions in final success
     left: {{control: primitives}}
@@ -135,22 +139,24 @@ def test_sweep_tables_and_report_equal_the_trials_own_metrics(uninterrupted):
     for tid, spec in sweep["trials"].items():
         own = _rows(uninterrupted / "runs" / tid / "metrics.csv")
         mine = [r for r in results if r["trial_id"] == tid]
-        assert [int(r["env_steps"]) for r in own] == [10, 20]
+        steps = 80 if spec["params"]["control"] == "primitives" else 20
+        assert [int(r["env_steps"]) for r in own] == list(range(10, steps + 1, 10))
         assert [{k: r[k] for k in own[0]} for r in mine] == own  # every metric, wall-clock included
         assert all(r[axis] == str(spec["params"][axis]) for r in mine for axis in ("task", "control", "seed"))
         # Reported to Tune as logged: its own per-trial results hold the same rows.
         tune_rows = [json.loads(line) for line in (uninterrupted / "tune" / tid / "result.json").open()]
-        assert [r["env_steps"] for r in tune_rows] == [10.0, 20.0]
+        assert [r["env_steps"] for r in tune_rows] == [float(r["env_steps"]) for r in own]
         assert tune_rows[-1]["eval_success"] == float(own[-1]["eval_success"])
         launches = _trial(uninterrupted, tid)["launches"]
         assert len(launches) == 1 and launches[0]["threads"] == 1 and launches[0]["node_id"]
     summary = _rows(uninterrupted / "summary.csv")
     assert len(summary) == 4 and {r["trials"] for r in summary} == {"2"}
     for cell in summary:
+        members = {
+            r["trial_id"] for r in results if (r["task"], r["control"]) == (cell["task"], cell["control"])
+        }
         finals = [
-            float(_rows(uninterrupted / "runs" / r["trial_id"] / "metrics.csv")[-1]["eval_success"])
-            for r in results
-            if (r["task"], r["control"]) == (cell["task"], cell["control"]) and r["env_steps"] == "20"
+            float(_rows(uninterrupted / "runs" / t / "metrics.csv")[-1]["eval_success"]) for t in members
         ]
         assert float(cell["final_success_mean"]) == pytest.approx(sum(finals) / len(finals))
     proc = subprocess.run(
@@ -192,13 +198,16 @@ def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterr
 
     def state():
         done = {p.parent.name for p in directory.glob("trials/*/done.json")}
-        started = {p.parents[2].name for p in directory.glob("runs/*/checkpoints/step_*/counters.json")}
-        return done, started - done
+        latest = {}
+        for p in directory.glob("runs/*/checkpoints/step_*/counters.json"):
+            tid, step = p.parents[2].name, int(p.parent.name.split("_")[1])
+            latest[tid] = max(step, latest.get(tid, 0))
+        return done, {t: s for t, s in latest.items() if t not in done}
 
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and driver.poll() is None:
-        done, interrupted = state()
-        if len(done) >= 4 and interrupted:
+        done, running = state()
+        if len(done) >= 2 and any("_primitives_" in t and step <= 30 for t, step in running.items()):
             break
         time.sleep(0.05)
     assert driver.poll() is None, "the sweep ended before the test could interrupt it"
@@ -210,8 +219,8 @@ def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterr
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not any(_alive(p) for p in pids)
-    done, interrupted = state()
-    assert done and interrupted
+    done, interrupted = state()  # the last complete checkpoint of each interrupted trial
+    assert done and any(step < 80 for step in interrupted.values()), interrupted
     proc = subprocess.run(
         _sweep_cmd(tiny_file, tmp_path, "--max-concurrent", "2", "--resume"),
         env=_env(),
@@ -225,9 +234,9 @@ def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterr
     )
     for tid in done:  # finished before the kill: never launched again
         assert len(_trial(directory, tid)["launches"]) == 1
-    for tid in interrupted:  # continued from its last checkpoint
+    for tid, step in interrupted.items():  # continued from its last checkpoint
         launches = _trial(directory, tid)["launches"]
-        assert len(launches) == 2 and launches[1]["resume_from_step"] >= 10
+        assert len(launches) == 2 and launches[1]["resume_from_step"] == step
 
 
 @pytest.fixture(scope="module")
