@@ -212,7 +212,10 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
 
 
 def load(path: str | Path, scale: str) -> Experiment:
-    import yaml
+    try:
+        import yaml
+    except ImportError:
+        raise ValueError("experiment files are YAML: pip install 'raps-rl[sweep]'") from None
 
     path = Path(path)
     if not path.is_file():

@@ -9,8 +9,9 @@ when the runs log `eval_usage_*` / `eval_unique_primitives`; final success per t
 (`final_success.png`, for many tasks the 50-task Meta-World figure). REPORT.md has the summary table,
 the failed trials with their errors, the exact commands, the machine and nodes, and the claims table.
 
-Curves over seeds are averaged on a common grid up to the shortest seed's last point (linear
-interpolation between logged evaluations), so that a band never extrapolates a seed."""
+Curves over seeds are averaged on a common grid from the earliest first point up to the shortest
+seed's last point (linear interpolation between logged evaluations; a seed's first value is held before
+its first point), so that a band never extrapolates a seed past its end."""
 
 from __future__ import annotations
 
@@ -71,12 +72,10 @@ def band(series: list[tuple[list[float], list[float]]]):
     if len(series) == 1:
         x, y = series[0]
         return np.asarray(x), np.asarray(y), np.zeros(len(y))
-    end = min(x[-1] for x, _ in series)
-    start = max(x[0] for x, _ in series)
-    if end <= start:
-        grid = np.asarray([end])
-    else:
-        grid = np.linspace(start, end, GRID_POINTS)
+    start, end = min(x[0] for x, _ in series), min(x[-1] for x, _ in series)
+    if end <= start:  # a seed that ends before another starts: hold last values rather than draw a dot
+        end = max(x[-1] for x, _ in series)
+    grid = np.linspace(start, end, GRID_POINTS)
     values = np.stack([np.interp(grid, x, y) for x, y in series])
     return grid, values.mean(0), values.std(0, ddof=1)
 
@@ -145,6 +144,8 @@ def plot_curves(sweep: dict, records: list[TrialRecord], out: Path, y: str = "ev
             ax.set_xlabel(xlabel)
             ax.grid(alpha=0.3)
         axes[0].set_ylabel(y.replace("_", " "))
+        if y.endswith("success"):
+            axes[0].set_ylim(-0.05, 1.05)  # shared by every panel
         axes[0].legend(fontsize=7)
         paths.append(
             _save(plt, fig, out / f"curves_{x}.png", f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}")

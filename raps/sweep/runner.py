@@ -316,9 +316,18 @@ def _outcome(directory: Path, trials: list[Trial]) -> SweepOutcome:
     return SweepOutcome(directory, done, failed, unfinished)
 
 
+def _import_ray():
+    try:
+        import ray
+        from ray import tune  # noqa: F401
+    except ImportError:
+        raise SweepError("raps sweep runs on Ray Tune: pip install 'raps-rl[sweep]'") from None
+    return ray
+
+
 def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
     """Run the experiment's trials (those not done yet) and write results.csv and summary.csv."""
-    import ray
+    ray = _import_ray()
 
     from raps.sweep.results import write_results
 
