@@ -316,3 +316,16 @@ def test_results_rows_copy_each_trials_metrics(tmp_path):
         run = tmp_path / "s" / "runs" / row["trial_id"]
         own = [r for r in csv.DictReader(open(run / "metrics.csv")) if r["env_steps"] == row["env_steps"]]
         assert len(own) == 1 and all(row[k] == v for k, v in own[0].items())
+
+
+def test_a_trial_resumes_from_the_checkpoint_raps_train_would(tmp_path):
+    from raps.sweep.trial import latest_checkpoint_step
+    from raps.train import latest_checkpoint
+
+    assert latest_checkpoint_step(tmp_path) is None and latest_checkpoint(tmp_path) is None
+    for step, complete in ((10, True), (20, True), (100, True), (110, False)):
+        path = tmp_path / "checkpoints" / f"step_{step}"
+        path.mkdir(parents=True)
+        if complete:
+            (path / "counters.json").write_text("{}")
+    assert latest_checkpoint_step(tmp_path) == 100 == int(latest_checkpoint(tmp_path).name.split("_")[1])

@@ -113,10 +113,15 @@ def _wait_for_earlier_attempt(state: Path) -> None:
 
 
 def latest_checkpoint_step(run: Path) -> int | None:
-    from raps.train import latest_checkpoint
-
-    ckpt = latest_checkpoint(run)
-    return None if ckpt is None else int(ckpt.name.split("_")[1])
+    """The step of the run's last complete checkpoint (the one `raps train --resume` continues from):
+    `checkpoints/step_<n>/` with its `counters.json`, which is written last. The rule of
+    `raps.train.latest_checkpoint`, restated so that a trial's Ray actor never imports torch."""
+    steps = [
+        int(c.name.split("_")[1])
+        for c in (run / "checkpoints").glob("step_*")
+        if c.name.split("_")[1].isdigit() and (c / "counters.json").exists()
+    ]
+    return max(steps) if steps else None
 
 
 def _keep_rows_upto(metrics: Path, step: int) -> None:
