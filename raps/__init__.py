@@ -13,11 +13,16 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from raps.env import RapsEnv  # noqa: E402
-from raps.suites import available_suites, make_task, suite_tasks  # noqa: E402
+from raps.suites import (  # noqa: E402
+    available_suites,
+    check_control,
+    check_robot,
+    make_task,
+    suite_tasks,
+)
 
 __version__ = "0.1.0"
 
-_ROBOT_SUITES = ("robosuite",)
 _ENV_OPTIONS = frozenset(
     {
         "reward",
@@ -57,10 +62,11 @@ def make(
     """Build an environment for task id `task` ("<suite>-<task>", see `list_tasks()`).
 
     control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action), "raw" (the suite's native low-level
-        action) or, Kitchen only, "joint_velocity" (the scene's native 9-D joint-velocity actuation, no weld).
+        action), "vices" / "dmp" (the skill baselines) or, Kitchen only, "joint_velocity" (the scene's
+        native 9-D joint-velocity actuation, no weld); `raps.suites.info(task).controls` lists a task's.
     obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
     horizon: decisions per episode; default 5 (multi-task 15) for primitives, else the suite's raw horizon.
-    robot: robosuite arm name; other suites take None.
+    robot: robosuite arm name (`raps.suites.info(task).robots`); other suites take None.
     seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
     reward: "sparse" (default, as in the paper: 1.0 on a step with success, multi-task +1 per new
         subtask), "dense" (the suite's own shaped reward after each step: Meta-World's, up to 10 per step;
@@ -78,11 +84,10 @@ def make(
             f"unknown option(s) {unknown}; raps.make accepts control, obs, image_size, horizon, robot, "
             f"seed and {sorted(_ENV_OPTIONS)}"
         )
-    task_kwargs = {}
-    if robot is not None:
-        if not task.startswith(_ROBOT_SUITES):
-            raise ValueError(f"robot= applies to {list(_ROBOT_SUITES)} tasks only, not {task!r}")
-        task_kwargs["robot"] = robot
+    # Static checks first (`raps.suites.info`: no simulation is built for a bad request).
+    check_control(task, control)
+    check_robot(task, robot)
+    task_kwargs = {} if robot is None else {"robot": robot}
     env = RapsEnv(
         make_task(task, seed=seed, **task_kwargs),
         control=control,

@@ -30,13 +30,10 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from raps.primitives import ActionCodec, build_specs, execute
+from raps.primitives import ActionCodec, Phase, build_specs, execute, run_phase
 from raps.render import FastRenderer
-from raps.suites.base import REWARDS, LowLevelControl, Task
+from raps.suites.base import CONTROLS, REWARDS, LowLevelControl, Task
 
-CONTROLS = ("primitives", "raw", "joint_velocity", "vices", "dmp")
-#: Controls that only some suites offer, and which ones (for the error message).
-SUITE_CONTROLS = {"joint_velocity": "kitchen"}
 OBS_MODES = ("pixels", "state", "both")
 
 
@@ -65,9 +62,9 @@ class RapsEnv(gym.Env):
     ):
         _check_choice("control", control, CONTROLS)
         if control not in task.controls:
-            suites = SUITE_CONTROLS.get(control)
-            why = f"is only available for {suites} tasks" if suites else "is not offered by this task"
-            raise ValueError(f"control={control!r} {why}; this task offers {list(task.controls)}")
+            raise ValueError(
+                f"control={control!r} is not offered by this task; it offers {list(task.controls)}"
+            )
         _check_choice("obs", obs, OBS_MODES)
         _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         _check_choice("reward", reward, REWARDS)
@@ -171,14 +168,14 @@ class RapsEnv(gym.Env):
             self._record()
         return self._observe(), {}
 
-    def _move_start(self, offset) -> None:
-        """Reset option start_offset: before the episode, move the hand toward its position + `offset`
-        (world, m; the target is clipped to the arm's workspace) with the gripper open, for as many
-        low-level steps as a move_delta_ee_pose (so that episodes can start from other hand positions
-        than the scene's one reset pose)."""
+    def _move_start(self, offset: np.ndarray) -> None:
+        """Reset option start_offset, the one way to move the hand before an episode (training's
+        exploring starts, demonstrations, the scripted tests' seeded starts): move it toward its
+        position + `offset` (world, m; the target is clipped to the arm's workspace) with the gripper
+        open, as a move_delta_ee_pose phase of as many low-level steps (so that episodes can start from
+        other hand positions than the scene's one reset pose)."""
         steps = self.task.defaults.low_level_steps["move_delta_ee_pose"]
-        self.arm.start_phase(offset, None, -1.0, steps)
-        self.arm.step(steps)
+        run_phase(self.arm, Phase(delta_pos=tuple(offset), gripper=-1.0), steps)
         self.task.start_moved()
 
     def step(self, action):

@@ -73,7 +73,9 @@ def _kitchen_scripted_start(env, seed: int):
         obs, info = env.reset(seed=seed)
         kitchen.perturb_start(env.unwrapped, seed)
         return env.unwrapped._observe(), info
-    return env.reset(seed=seed, options=kitchen.start_options(seed))
+    from raps.scripted import start_options
+
+    return env.reset(seed=seed, options=start_options(seed))
 
 
 #: name -> (task, make kwargs, reset options (or a start function), action source, seed, max steps)
@@ -125,7 +127,23 @@ CASES: dict[str, tuple] = {
     "rs-raw": (RS, {"control": "raw"}, {}, "random", 25, 30),
     "rs-vices": (RS, {"control": "vices"}, {}, "random", 26, 10),
     "rs-dmp": (RS, {"control": "dmp"}, {}, "random", 27, 4),
+    # Many primitives, so that targets often land on a workspace bound.
+    "rs-prim-random-long": (RS, {"horizon": 100}, {}, "random", 28, 40),
+    "mw-prim-random-long": (MW, {"horizon": 100}, {}, "random", 29, 40),
+    # "starts": that many resets, each with a random start_offset of up to 0.1 m per axis.
+    "mw-start-sweep": (MW, {}, {}, "starts", 30, 30),
+    "ki-start-sweep": (KI, {}, {}, "starts", 31, 20),
+    "rs-start-sweep": (RS, {}, {}, "starts", 32, 20),
 }
+
+
+def _start_sweep(name: str, env, seed: int, resets: int) -> dict[str, np.ndarray]:
+    rng, out = np.random.default_rng(seed), {}
+    for k in range(resets):
+        obs, _ = env.reset(options={"start_offset": rng.uniform(-0.1, 0.1, 3)})
+        out.update(_flat(f"{name}/{k:03d}/obs", obs))
+        out.update(_flat(f"{name}/{k:03d}/sim", _sim_state(env)))
+    return out
 
 
 def run_case(name: str) -> dict[str, np.ndarray]:
@@ -136,6 +154,10 @@ def run_case(name: str) -> dict[str, np.ndarray]:
     else:
         obs, _ = env.reset(seed=seed, options=start or None)
     out = {**_flat(f"{name}/reset/obs", obs), **_flat(f"{name}/reset/sim", _sim_state(env))}
+    if source == "starts":
+        out.update(_start_sweep(name, env, seed, max_steps))
+        env.close()
+        return out
     if source == "random":
         actions = _random_actions(env.action_space, seed)
     elif source == "each":

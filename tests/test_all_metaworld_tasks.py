@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import raps
+import raps.suites
 
 TASKS = [t for t in raps.list_tasks() if t.startswith("metaworld-")]
 
@@ -22,3 +23,9 @@ def test_task_resets_and_steps(task):
     raw = raps.make(task, obs="state", control="raw", seed=1)
     obs, *_ = raw.step(np.zeros(4, np.float32))
     assert obs.shape == (39,)
+    # The static facts, read without building a simulation, are the built envs'.
+    facts = raps.suites.info(task)
+    assert facts.horizon("primitives") == env.unwrapped.horizon
+    assert facts.horizon("raw") == raw.unwrapped.horizon
+    assert facts.rewards == env.unwrapped.task.rewards
+    assert facts.goal_condition == env.unwrapped.task.goal_condition()

@@ -6,7 +6,7 @@ from gymnasium.utils.env_checker import check_env
 
 import raps
 from raps.controls.dmp import Dmp, DmpLayout
-from raps.scripted.kitchen import perturb_start
+from raps.scripted import start_options
 from raps.scripted.skills import run_skill_solution
 
 TASKS = ["metaworld-drawer-close", "kitchen-microwave", "robosuite-lift"]
@@ -151,7 +151,7 @@ def test_known_weights_shape_the_hand_path():
         plan, gripper = u.task.skill.plan(layout.encode([0.2, -0.1, 0.0], weights, -1.0))
         top = start[2]
         for point in plan:  # the decision's servo loop, watched step by step
-            arm.start_phase(point - arm.ee_pos(), None, gripper, 1)
+            arm.start_phase(point, None, gripper, 1)
             arm.step(1)
             top = max(top, arm.ee_pos()[2])
         heights[bulge] = top - start[2]
@@ -194,7 +194,6 @@ def test_kitchen_microwave_scripted_20_seeds():
     env = _env("kitchen-microwave")
     wins = 0
     for seed in range(20):
-        env.reset()
-        perturb_start(env.unwrapped, seed)  # the weld stays on under DMP control, as the primitives use it
+        env.reset(options=start_options(seed))
         wins += run_skill_solution(env, "kitchen-microwave")[0]
     assert wins >= 18, wins

@@ -25,6 +25,7 @@ class FakeArm:
         self.gripper_cmd = -1.0
         self.workspace_low, self.workspace_high = np.full(3, -0.2), np.full(3, 0.2)
         self.gain, self.steps_taken, self._target = gain, 0, np.zeros(3)
+        self.targets = []  # every phase's target, as handed to the arm
 
     def ee_pos(self):
         return self.pos.copy()
@@ -35,8 +36,9 @@ class FakeArm:
     def gripper(self):
         return self.opening
 
-    def start_phase(self, delta_pos, target_quat, gripper_cmd, steps):
-        self._target = self.pos + delta_pos
+    def start_phase(self, target_pos, target_quat, gripper_cmd, steps):
+        self.targets.append(np.array(target_pos))
+        self._target = np.array(target_pos)
         self._quat = target_quat
         self.gripper_cmd = gripper_cmd
 
@@ -68,6 +70,38 @@ def test_budget_split_over_phases_and_clipping():
     assert out.low_level_steps == 100 and arm.steps_taken == 100
     assert arm.pos[0] <= 0.2 + 1e-9  # x target 0.3 clipped to the workspace's 0.2
     assert arm.gripper_cmd == 1.0
+
+
+def test_arm_gets_absolute_targets_already_inside_the_workspace():
+    """The executor is the one owner of the clip: every phase hands the arm an absolute end-effector
+    target (start + displacement, clipped), never a displacement for the arm to re-add and clip."""
+    arm, s = FakeArm(gain=1.0), specs()
+    arm.pos[:] = [0.05, -0.1, 0.0]
+    execute(arm, s["top_grasp"], np.array([0.3, -0.05, 0.1, 1.0]), success_probe=lambda: False)
+    move, descend, grip = arm.targets
+    assert np.allclose(move, [0.2, -0.15, 0.0])  # x: 0.05 + 0.3 clipped to the workspace's 0.2
+    assert np.allclose(descend, [0.2, -0.15, -0.1])  # from where the first phase ended
+    assert np.allclose(grip, descend)  # a gripper phase holds the hand where it is
+    for target in arm.targets:
+        assert np.all(target >= arm.workspace_low) and np.all(target <= arm.workspace_high)
+
+
+def test_phase_rotations_are_typed_values():
+    from raps.arms.rotations import axis_angle_quat, quat_mul, rpy_quat
+    from raps.primitives import Twist, WorldTurn
+
+    (twist,) = specs()["y_twist"].phases(np.array([0.4]))
+    assert twist.rotation == Twist((0.0, 1.0, 0.0), 0.4)
+    turn, *_ = specs()["angled_forward_grasp"].phases(np.array([-0.3, 0.1, 0.0, 1.0]))
+    assert turn.rotation == Twist((1.0, 0.0, 0.0), -0.3)
+    six_dof = build_specs(["move_delta_ee_pose"], STEPS, 0.3, dummy="6dof")[0]
+    (move,) = six_dof.phases(np.array([0.1, 0.0, 0.0, 0.2, -0.1, 0.3]))
+    assert move.rotation == WorldTurn(0.2, -0.1, 0.3) and move.delta_pos == (0.1, 0.0, 0.0)
+    current = axis_angle_quat([0.0, 0.0, 1.0], 0.7)
+    assert np.allclose(twist.rotation.target(current), quat_mul(current, axis_angle_quat([0, 1, 0], 0.4)))
+    assert np.allclose(move.rotation.target(current), quat_mul(rpy_quat(0.2, -0.1, 0.3), current))
+    (lift,) = specs()["lift"].phases(np.array([0.1]))
+    assert lift.rotation is None
 
 
 def test_success_counts_at_any_probed_step():

@@ -117,12 +117,12 @@ SINGLE = [t for t in TASKS if "multitask" not in t]
 
 def _scripted_runs(task: str, seeds: int = 20):
     """(success at any step, primitives used, episode return) of the scripted solution per seed."""
-    from raps.scripted.kitchen import SOLUTIONS, perturb_start
+    from raps.scripted import start_options
+    from raps.scripted.kitchen import SOLUTIONS
 
     env = raps.make(task, obs="state")  # one env, re-reset per seed (resets are tested deterministic)
     for seed in range(seeds):
-        env.reset(seed=seed)
-        perturb_start(env.unwrapped, seed)
+        env.reset(seed=seed, options=start_options(seed))  # each seed its own hand start
         success, used, ret = False, 0, 0.0
         for action in SOLUTIONS[task](env.unwrapped):
             _, reward, terminated, truncated, info = env.step(action)
@@ -147,14 +147,13 @@ def test_scripted_multitask_solutions_reach_return_4(task):
     assert sum(ret == 4.0 for _, _, ret in runs) >= 16  # >= 80% of 20 seeds
 
 
-def test_start_perturbation_moves_the_hand():
-    from raps.scripted.kitchen import perturb_start
+def test_seeded_starts_move_the_hand():
+    from raps.scripted import start_options
 
     starts = []
     for seed in (0, 1):
         env = raps.make("kitchen-kettle", obs="state")
-        env.reset(seed=seed)
-        perturb_start(env.unwrapped, seed)
+        env.reset(seed=seed, options=start_options(seed))
         starts.append(env.unwrapped.arm.ee_pos())
     assert 0.005 < np.linalg.norm(starts[0] - starts[1]) < 0.11
 
@@ -177,7 +176,7 @@ def test_joint_velocity_layout():
 
 
 def test_joint_velocity_only_for_kitchen_and_values_checked():
-    with pytest.raises(ValueError, match="only available for kitchen"):
+    with pytest.raises(ValueError, match="offered by kitchen tasks only"):
         raps.make("metaworld-reach", control="joint_velocity", obs="state")
     with pytest.raises(ValueError, match="joint_velocity"):  # the message lists the allowed values
         raps.make("kitchen-microwave", control="joint-velocity", obs="state")

@@ -142,6 +142,17 @@ def test_targets_are_clipped_to_the_workspace(env):
     assert u.arm.ee_pos()[2] <= u.arm.workspace_high[2] + 0.01
 
 
+def test_mocap_arm_takes_absolute_targets(env):
+    """`Arm.start_phase` takes the end-effector target itself (absolute, already inside the workspace):
+    the mocap arm moves its body so that the end effector, not the hand body, arrives there."""
+    env.reset(seed=0)
+    arm = env.unwrapped.arm
+    target = arm.ee_pos() + [0.04, -0.03, 0.05]
+    arm.start_phase(target, None, -1.0, 300)
+    arm.step(300)
+    assert np.linalg.norm(arm.ee_pos() - target) < 0.005
+
+
 def test_stop_tolerance_saves_steps_at_same_accuracy():
     fixed, early = make(), make(stop_tolerance=0.005)
     for e in (fixed, early):

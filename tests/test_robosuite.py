@@ -161,6 +161,17 @@ def test_raw_step_is_one_osc_iteration_inside_the_workspace():
     assert u.arm.ee_pos()[1] == pytest.approx(u.arm.workspace_high[1], abs=0.01)  # raw is clipped too
 
 
+def test_osc_arm_takes_absolute_targets():
+    """`Arm.start_phase` takes the end-effector target itself (absolute, already inside the workspace);
+    the OSC servo drives the end effector onto it."""
+    env = raps.make("robosuite-lift", obs="state")
+    arm = env.unwrapped.arm
+    target = arm.ee_pos() + [0.05, 0.04, -0.03]
+    arm.start_phase(target, None, -1.0, 100)
+    arm.step(100)
+    assert np.linalg.norm(arm.ee_pos() - target) < 0.01
+
+
 def _success_rate(task, robot, seeds):
     env = raps.make(task, obs="state", robot=robot, seed=0)
     wins = 0

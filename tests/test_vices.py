@@ -9,7 +9,8 @@ import raps
 from raps.arms.impedance import rotation_error
 from raps.arms.rotations import axis_angle_quat, quat_angle, quat_mul
 from raps.controls.vices import DAMPING_RATIO, STIFFNESS, GainRange
-from raps.scripted.skills import run_skill_solution, start_offset
+from raps.scripted import start_options
+from raps.scripted.skills import run_skill_solution
 
 TASKS = ["metaworld-drawer-close", "kitchen-microwave", "robosuite-lift"]
 #: (action size, horizon, low-level steps per action) per task: the raw control's horizon and period.
@@ -155,6 +156,6 @@ def test_kitchen_microwave_scripted_20_seeds():
     env = _env("kitchen-microwave")
     wins = 0
     for seed in range(20):
-        env.reset(options={"start_offset": start_offset(seed)})
+        env.reset(options=start_options(seed))
         wins += run_skill_solution(env, "kitchen-microwave")[0]
     assert wins >= 18, wins

@@ -4,6 +4,10 @@ A primitive never touches a simulator: it asks the `Arm` where the end effector 
 sequence of *phases* (target pose + gripper command + a number of low-level steps) and steps it. Any
 arm that implements this protocol (a mocap-welded MuJoCo arm, an OSC-controlled robosuite arm, a real
 robot driver) gets the whole primitive library for free.
+
+Targets flow one way: whoever plans a target (the primitive executor, the skill controls, a raw step)
+brings it inside the workspace once, with `clip_to_workspace`, and hands the arm an absolute, already
+clipped end-effector position; the arm converts it to its own actuation and does not clip it again.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ class Arm(Protocol):
     Gripper command: -1 opens fully, +1 closes fully; `gripper()` reads 0 (closed) .. 1 (open).
     """
 
-    #: Lower / upper corner of the box the end-effector target is clipped to (world frame, m).
+    #: Lower / upper corner of the box end-effector targets must lie in (world frame, m).
     workspace_low: np.ndarray
     workspace_high: np.ndarray
     #: The gripper command currently held, in [-1, 1].
@@ -40,10 +44,11 @@ class Arm(Protocol):
         ...
 
     def start_phase(
-        self, delta_pos: np.ndarray, target_quat: np.ndarray | None, gripper_cmd: float, steps: int
+        self, target_pos: np.ndarray, target_quat: np.ndarray | None, gripper_cmd: float, steps: int
     ) -> None:
-        """Plan the next `steps` low-level steps: move the hand by `delta_pos` (world, m), turn it to
-        `target_quat` (None: keep the current orientation command), and hold `gripper_cmd`."""
+        """Plan the next `steps` low-level steps: bring the end effector to `target_pos` (absolute, world
+        frame, m, already inside the workspace: the caller clipped it), turn the hand to `target_quat`
+        (None: keep the current orientation command), and hold `gripper_cmd` (in [-1, 1])."""
         ...
 
     def step(self, n: int = 1) -> None:
@@ -53,3 +58,8 @@ class Arm(Protocol):
     def reset(self) -> None:
         """Re-synchronise internal controller state after the simulation was reset."""
         ...
+
+
+def clip_to_workspace(arm: Arm, pos: np.ndarray) -> np.ndarray:
+    """`pos` (world frame, m) brought inside the arm's workspace box: the one clip a target gets."""
+    return np.minimum(np.maximum(pos, arm.workspace_low), arm.workspace_high)

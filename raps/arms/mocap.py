@@ -34,7 +34,8 @@ class MocapArmConfig:
     #: Two bodies (finger pads) whose distance measures the opening, and the distance that counts as open.
     finger_bodies: tuple[str, str]
     finger_open_distance: float
-    #: Bounds of the mocap body (world frame, m); the hand target is clipped to them.
+    #: Bounds of the mocap body (world frame, m): the end-effector workspace follows from them at reset
+    #: (see `bounds_frame`), and the mocap body never leaves them (a safety bound, see `start_phase`).
     mocap_low: tuple[float, float, float]
     mocap_high: tuple[float, float, float]
     #: Share of a phase's steps spent travelling; the rest lets the hand settle on the target.
@@ -126,10 +127,15 @@ class MocapArm:
         frac = 0.5 * (self.gripper_cmd + 1.0)
         self.data.ctrl[self._grip_act_ids] = self._grip_open + frac * (self._grip_closed - self._grip_open)
 
-    def start_phase(self, delta_pos, target_quat, gripper_cmd, steps) -> None:
+    def start_phase(self, target_pos, target_quat, gripper_cmd, steps) -> None:
         self.set_gripper(gripper_cmd)
         start = self.data.xpos[self._hand_id] + self._offset
-        goal = np.minimum(np.maximum(start + delta_pos, self.mocap_low), self.mocap_high)
+        # The mocap body carries the hand: its goal is the end-effector target moved by the current
+        # end-effector-to-mocap offset. That offset turns with the hand (twists), so a target inside the
+        # end-effector workspace can still ask the mocap body to leave its own box (`mocap_low/high`,
+        # e.g. Meta-World's mocap limits); the box is a safety bound on the actuated body.
+        goal = start + (target_pos - self.ee_pos())
+        goal = np.minimum(np.maximum(goal, self.mocap_low), self.mocap_high)
         self._reach = max(1, int(round(self.config.reach_fraction * steps)))
         s = smoothstep(self._reach)
         self._path = start + s[:, None] * (goal - start)

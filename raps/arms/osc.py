@@ -25,7 +25,7 @@ class OscArm:
 
     sim: robosuite's `MjSim` (its `.model._model` / `.data._data` are the MuJoCo structs).
     robot: robosuite's `Robot` (env.robots[0]) with an OSC_POSITION arm controller and a 1-DoF gripper.
-    workspace_low / workspace_high: box (world frame, m) the end-effector target is clipped to.
+    workspace_low / workspace_high: box (world frame, m) end-effector targets lie in.
     substeps: simulator steps per OSC iteration.
     """
 
@@ -95,16 +95,13 @@ class OscArm:
         self.gripper_cmd = -1.0
         self._goal = self.ee_pos()
 
-    def start_phase(self, delta_pos, target_quat, gripper_cmd, steps) -> None:
+    def start_phase(self, target_pos, target_quat, gripper_cmd, steps) -> None:
         if target_quat is not None:
             raise ValueError(
                 "OSC position control does not turn the hand; rotation primitives need another Arm"
             )
         self.gripper_cmd = float(np.clip(gripper_cmd, -1.0, 1.0))
-        self._goal = np.minimum(
-            np.maximum(self.ee_pos() + np.asarray(delta_pos, dtype=np.float64), self.workspace_low),
-            self.workspace_high,
-        )
+        self._goal = np.array(target_pos, dtype=np.float64)  # the servo's goal is the target itself
 
     def step(self, n: int = 1) -> None:
         action, goal, max_delta = self._action, self._goal, self.max_delta

@@ -50,18 +50,23 @@ def dmp_control(
     """DMP decisions of `RAW_STEPS_PER_DECISION` raw control periods each, over the low-level steps of a
     raw episode; the goal offset and weights reach as far as a move primitive travels in a decision's
     low-level steps (`move_range` over `move_steps`; see `raps.controls.dmp`)."""
-    per = RAW_STEPS_PER_DECISION
-    if raw_horizon % per:
-        raise ValueError(f"the raw horizon {raw_horizon} is not a multiple of {per} raw steps per decision")
-    steps = per * raw_period
+    steps = RAW_STEPS_PER_DECISION * raw_period
     return DmpControl(
         arm,
         DmpLayout(reach=move_range * steps / move_steps),
         decision_steps=steps,
         probe_every=raw_period,
-        horizon=raw_horizon // per,
+        horizon=dmp_horizon(raw_horizon),
         success=success,
     )
+
+
+def dmp_horizon(raw_horizon: int) -> int:
+    """DMP decisions per episode: the raw episode's control periods, `RAW_STEPS_PER_DECISION` each."""
+    per = RAW_STEPS_PER_DECISION
+    if raw_horizon % per:
+        raise ValueError(f"the raw horizon {raw_horizon} is not a multiple of {per} raw steps per decision")
+    return raw_horizon // per
 
 
 __all__ = [
@@ -76,5 +81,6 @@ __all__ = [
     "VicesControl",
     "VicesLayout",
     "dmp_control",
+    "dmp_horizon",
     "vices_control",
 ]

@@ -45,7 +45,7 @@ from functools import cache
 import numpy as np
 from gymnasium import spaces
 
-from raps.arms.base import Arm
+from raps.arms.base import Arm, clip_to_workspace
 
 #: Raw control periods per DMP decision (NDP's T).
 RAW_STEPS_PER_DECISION = 5
@@ -196,16 +196,16 @@ class DmpControl:
         arm = self.arm
         offset, weights, gripper = self.layout.decode(action)
         start = np.asarray(arm.ee_pos(), dtype=np.float64).copy()
-        goal = np.minimum(np.maximum(start + offset, arm.workspace_low), arm.workspace_high)
+        goal = clip_to_workspace(arm, start + offset)
         path = self.dmp.rollout(start, goal, weights, self.low_level_steps)
-        return np.minimum(np.maximum(path, arm.workspace_low), arm.workspace_high), gripper
+        return clip_to_workspace(arm, path), gripper
 
     def step(self, action: np.ndarray) -> bool:
         path, gripper = self.plan(action)
         self.last_path = path
         arm, success = self.arm, False
         for k, point in enumerate(path, start=1):
-            arm.start_phase(point - arm.ee_pos(), None, gripper, 1)
+            arm.start_phase(point, None, gripper, 1)
             arm.step(1)
             if not success and k % self.probe_every == 0:
                 success = bool(self._success())

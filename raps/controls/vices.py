@@ -35,7 +35,7 @@ from typing import Protocol
 import numpy as np
 from gymnasium import spaces
 
-from raps.arms.base import Arm
+from raps.arms.base import Arm, clip_to_workspace
 from raps.arms.rotations import normalize, quat_mul, rpy_quat
 
 
@@ -160,9 +160,7 @@ class VicesControl:
         """(target position, target quaternion, kp (6), damping ratio (6), gripper) of a valid action."""
         layout, arm, n = self.layout, self.arm, self.layout.axes
         a = np.asarray(action, dtype=np.float64)
-        target = np.minimum(
-            np.maximum(arm.ee_pos() + layout.translation_step * a[:3], arm.workspace_low), arm.workspace_high
-        )
+        target = clip_to_workspace(arm, arm.ee_pos() + layout.translation_step * a[:3])
         kp = np.full(6, HELD_STIFFNESS)
         zeta = np.full(6, HELD_DAMPING_RATIO)
         kp[:n] = STIFFNESS.scale(a[n : 2 * n])

@@ -1,5 +1,6 @@
-"""Runs one primitive on an `Arm`: splits its step budget over its phases, clips targets to the
-workspace, probes task success at a fixed interval, and optionally stops a phase early."""
+"""Runs one primitive on an `Arm`: splits its step budget over its phases, turns each phase into an
+absolute target clipped to the workspace (the one place a primitive's target is clipped; the arm does
+not clip again), probes task success at a fixed interval, and optionally stops a phase early."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from raps.arms.base import Arm
+from raps.arms.base import Arm, clip_to_workspace
 from raps.arms.rotations import quat_angle
-from raps.primitives.library import PrimitiveSpec, target_quat
+from raps.primitives.library import Phase, PrimitiveSpec
 
 #: The early-stop test runs every this many low-level steps (it reads poses, which costs more than a step).
 STOP_CHECK_EVERY = 5
@@ -33,6 +34,23 @@ def split_steps(total: int, weights: list[float]) -> list[int]:
     return [max(1, int(c)) for c in counts]
 
 
+def phase_targets(arm: Arm, phase: Phase) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """What `phase` asks of `arm` from its current state: the end-effector target (absolute, world frame,
+    clipped to the workspace), the hand orientation (None: keep it) and the gripper command."""
+    goal = clip_to_workspace(arm, arm.ee_pos() + np.asarray(phase.delta_pos))
+    quat = None if phase.rotation is None else phase.rotation.target(arm.ee_quat())
+    grip = arm.gripper_cmd if phase.gripper is None else phase.gripper
+    return goal, quat, grip
+
+
+def run_phase(arm: Arm, phase: Phase, steps: int) -> None:
+    """Run `phase` on `arm` for `steps` low-level steps, with no probes and no early stop (e.g. the
+    hand's move before an episode, `RapsEnv.reset`'s start_offset)."""
+    goal, quat, grip = phase_targets(arm, phase)
+    arm.start_phase(goal, quat, grip, steps)
+    arm.step(steps)
+
+
 def execute(
     arm: Arm,
     spec: PrimitiveSpec,
@@ -49,13 +67,8 @@ def execute(
     budgets = split_steps(spec.low_level_steps, [p.weight for p in phases])
     executed, success, pos_err = 0, False, 0.0
     for phase, budget in zip(phases, budgets):
-        start = arm.ee_pos()
-        goal = np.minimum(
-            np.maximum(start + np.asarray(phase.delta_pos), arm.workspace_low), arm.workspace_high
-        )
-        quat = target_quat(phase.rotation, arm.ee_quat())
-        grip = arm.gripper_cmd if phase.gripper is None else phase.gripper
-        arm.start_phase(goal - start, quat, grip, budget)
+        goal, quat, grip = phase_targets(arm, phase)
+        arm.start_phase(goal, quat, grip, budget)
         last_opening = arm.gripper()
         # Step in chunks up to the next event (probe, early-stop check, frame), so the arm can run
         # its inner loop without returning to Python bookkeeping every step.

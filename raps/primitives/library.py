@@ -29,12 +29,37 @@ class ArgKind(Enum):
 
 
 @dataclass(frozen=True)
+class Twist:
+    """Turn the hand by `angle` (rad) about its own `axis` (hand frame)."""
+
+    axis: tuple[float, float, float]
+    angle: float
+
+    def target(self, current: np.ndarray) -> np.ndarray:
+        """The orientation this asks for, from the hand's `current` one (w, x, y, z)."""
+        return quat_mul(current, axis_angle_quat(self.axis, self.angle))
+
+
+@dataclass(frozen=True)
+class WorldTurn:
+    """Turn the hand by world-frame roll, pitch and yaw (rad; R = Rz(yaw) Ry(pitch) Rx(roll))."""
+
+    roll: float
+    pitch: float
+    yaw: float
+
+    def target(self, current: np.ndarray) -> np.ndarray:
+        """The orientation this asks for, from the hand's `current` one (w, x, y, z)."""
+        return quat_mul(rpy_quat(self.roll, self.pitch, self.yaw), current)
+
+
+@dataclass(frozen=True)
 class Phase:
     """One controller segment of a primitive."""
 
     delta_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    #: Hand rotation: ("hand", axis, angle) about a hand axis, ("world", rpy) as a world-frame delta.
-    rotation: tuple | None = None
+    #: How the phase turns the hand (None: it keeps the current orientation command).
+    rotation: Twist | WorldTurn | None = None
     #: Gripper command in [-1, 1]; None keeps the current one.
     gripper: float | None = None
     #: Share of the primitive's low-level steps.
@@ -75,17 +100,17 @@ def _move(direction):
 def _move_delta(a):
     if len(a) == 3:
         return [Phase(delta_pos=tuple(a[:3]))]
-    return [Phase(delta_pos=tuple(a[:3]), rotation=("world", tuple(a[3:6])))]
+    return [Phase(delta_pos=tuple(a[:3]), rotation=WorldTurn(*map(float, a[3:6])))]
 
 
 def _twist(axis):
-    return lambda a: [Phase(rotation=("hand", axis, float(a[0])))]
+    return lambda a: [Phase(rotation=Twist(axis, float(a[0])))]
 
 
 def _angled_forward_grasp(a):
     theta, x, y, d = a
     return [
-        Phase(rotation=("hand", (1.0, 0.0, 0.0), float(theta)), weight=0.25),
+        Phase(rotation=Twist((1.0, 0.0, 0.0), float(theta)), weight=0.25),
         Phase(delta_pos=(float(x), 0.0, 0.0), weight=0.25),
         Phase(delta_pos=(0.0, float(y), 0.0), weight=0.25),
         Phase(gripper=float(d), weight=0.25, gripper_only=True),
@@ -202,12 +227,3 @@ def build_specs(
             )
         )
     return specs
-
-
-def target_quat(rotation: tuple | None, current: np.ndarray) -> np.ndarray | None:
-    """The hand orientation a phase's rotation asks for, from the current orientation."""
-    if rotation is None:
-        return None
-    if rotation[0] == "hand":
-        return quat_mul(current, axis_angle_quat(rotation[1], rotation[2]))
-    return quat_mul(rpy_quat(*rotation[1]), current)

@@ -3,29 +3,17 @@
 Each subtask takes 2-4 primitives; the multi-task scripts chain them with a short retreat in between,
 so the hand leaves one fixture before it travels to the next. As the paper notes, success is a joint
 distance, so pushing is allowed where a person would grasp: the kettle is pushed across the stove top
-and the burner dials are turned by sweeping a finger across their bar.
+and the burner dials are turned by sweeping a finger across their bar. The scene resets deterministically
+(as in D4RL), so the tests start each seed from its own hand offset (`raps.scripted.start_options`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
-import mujoco
 import numpy as np
 
 from raps.env import RapsEnv
-
-
-def perturb_start(env: RapsEnv, seed: int, radius: float = 0.03) -> None:
-    """Move the hand to a seeded random start within `radius` (m, per axis) of the scene's own.
-
-    The Kitchen scene resets deterministically (as in D4RL), so seeds alone would replay one episode;
-    the scripted tests start each seed from a different hand position instead.
-    """
-    task = env.task
-    task.data.mocap_pos[0] += np.random.default_rng(seed).uniform(-radius, radius, 3)
-    for _ in range(300):  # let the hand settle on the moved target
-        mujoco.mj_step(task.model, task.data)
 
 
 def _site(env: RapsEnv, name: str) -> np.ndarray:

@@ -133,10 +133,3 @@ def run_skill_solution(env, task_id: str) -> tuple[bool, int]:
     if task_id not in PLANS:
         raise ValueError(f"no scripted skill solution for {task_id!r}; available: {sorted(PLANS)}")
     return run_plan(env.unwrapped, PLANS[task_id])
-
-
-def start_offset(seed: int, radius: float = 0.03) -> np.ndarray:
-    """The seeded hand offset (m, up to `radius` per axis) that `raps.scripted.kitchen.perturb_start`
-    draws, for the reset option start_offset (VICES turns the weld off at reset, after which
-    `perturb_start`'s mocap move would not reach the hand)."""
-    return np.random.default_rng(seed).uniform(-radius, radius, 3)

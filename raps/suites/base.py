@@ -15,8 +15,12 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.base import Arm
-from raps.controls import SKILL_CONTROLS, dmp_control, vices_control
+from raps.controls import SKILL_CONTROLS, dmp_control, dmp_horizon, vices_control
+from raps.primitives import PRIMITIVE_NAMES
 from raps.render import CameraSpec, GeometryDetail
+
+#: Every control mode; each task offers some of them (`Task.controls`).
+CONTROLS = ("primitives", "raw", "joint_velocity", *SKILL_CONTROLS)
 
 #: Low-level steps per primitive of the original code's mocap-driven suites (Meta-World, Kitchen; one
 #: mocap update + one `mj_step` each). Kitchen differs only in `grasp` (200 instead of 300).
@@ -79,6 +83,39 @@ class SuiteDefaults:
 
 
 @dataclass(frozen=True)
+class TaskInfo:
+    """Static facts of one registered task (`raps.suites.info`), read from its suite's class-level data
+    without building a simulation."""
+
+    task_id: str
+    #: Control modes the task offers.
+    controls: tuple[str, ...]
+    #: Default episode length (decisions) per control mode.
+    horizons: dict[str, int]
+    #: Reward modes the task offers.
+    rewards: tuple[str, ...]
+    #: Arms `robot=` may name, the default first; () where the suite has one fixed arm.
+    robots: tuple[str, ...]
+    #: Success as an object-goal distance (for HER), or None.
+    goal_condition: GoalCondition | None
+    #: The default primitive set, and every primitive the suite can run (canonical order).
+    primitive_set: tuple[str, ...]
+    primitives: tuple[str, ...]
+    #: Whether the arm turns the hand (rotation primitives, the 6-DOF dummy).
+    turns_hand: bool
+    #: Subtask names of a multi-task env (empty for single-task).
+    subtasks: tuple[str, ...]
+
+    def horizon(self, control: str) -> int:
+        """The default episode length under `control`."""
+        if control not in self.horizons:
+            raise ValueError(
+                f"control={control!r} is not offered by {self.task_id}; it offers {list(self.controls)}"
+            )
+        return self.horizons[control]
+
+
+@dataclass(frozen=True)
 class LowLevelControl:
     """One of a task's native action interfaces (the baselines that primitives are compared with)."""
 
@@ -121,11 +158,55 @@ class Task:
     #: Reward modes: "sparse" (success) everywhere; "dense" where the suite ships a shaped reward;
     #: "progress" where the task implements `potential`.
     rewards: tuple[str, ...] = ("sparse",)
+    #: Arms `robot=` may name, the default first; () where the suite has one fixed arm.
+    robots: tuple[str, ...] = ()
+    #: Whether the suite's arm turns the hand (rotation primitives, the 6-DOF dummy).
+    turns_hand: bool = True
 
+    # ---- static facts, per task name, without building a simulation (see `raps.suites.info`) -----
     @classmethod
     def rewards_for(cls, name: str) -> tuple[str, ...]:
-        """The reward modes task `name` of this suite offers (without building it)."""
+        """The reward modes task `name` of this suite offers."""
         return cls.rewards
+
+    @classmethod
+    def defaults_for(cls, name: str) -> SuiteDefaults:
+        """The per-suite data of task `name` (the instance's `defaults`)."""
+        return cls.defaults
+
+    @classmethod
+    def goal_condition_for(cls, name: str) -> GoalCondition | None:
+        """Task `name`'s success as an object-goal distance (the instance's `goal_condition()`)."""
+        return None
+
+    @classmethod
+    def subtasks_for(cls, name: str) -> tuple[str, ...]:
+        return ()
+
+    @classmethod
+    def horizon_for(cls, name: str, control: str) -> int:
+        """Default episode length of task `name` under `control`: the primitive horizon, else one action
+        per raw control period of the raw episode (DMP: one decision per several periods)."""
+        defaults = cls.defaults_for(name)
+        if control == "primitives":
+            return defaults.horizon
+        return dmp_horizon(defaults.raw_horizon) if control == "dmp" else defaults.raw_horizon
+
+    @classmethod
+    def info(cls, task_id: str, name: str) -> TaskInfo:
+        defaults = cls.defaults_for(name)
+        return TaskInfo(
+            task_id=task_id,
+            controls=cls.controls,
+            horizons={control: cls.horizon_for(name, control) for control in cls.controls},
+            rewards=cls.rewards_for(name),
+            robots=cls.robots,
+            goal_condition=cls.goal_condition_for(name),
+            primitive_set=defaults.primitive_set,
+            primitives=tuple(n for n in PRIMITIVE_NAMES if n in defaults.low_level_steps),
+            turns_hand=cls.turns_hand,
+            subtasks=cls.subtasks_for(name),
+        )
 
     def seed(self, seed: int) -> None:
         """Re-seed the task's own generator (suites with randomized initial states); called by

@@ -217,13 +217,21 @@ class KitchenTask(Task):
     controls = ("primitives", "raw", "joint_velocity", "vices", "dmp")
     raw_translation, raw_rotation = RAW_POS_SCALE, RAW_ROT_SCALE
 
+    @classmethod
+    def subtasks_for(cls, name: str) -> tuple[str, ...]:
+        return MULTITASKS.get(name, ())
+
+    @classmethod
+    def defaults_for(cls, name: str) -> SuiteDefaults:
+        return defaults(15 if name in MULTITASKS else 5)
+
     def __init__(self, name: str, seed: int = 0):
         if name not in task_names():
             raise ValueError(f"unknown Kitchen task {name!r}; known: {task_names()}")
         self.name = name
-        self.subtasks = MULTITASKS.get(name, ())
+        self.subtasks = self.subtasks_for(name)
         self._targets = self.subtasks or (name,)
-        self.defaults = defaults(15 if self.subtasks else 5)
+        self.defaults = self.defaults_for(name)
         self.model, self._init_qpos = build_model()
         self.data = mujoco.MjData(self.model)
         self.arm = MocapArm(self.model, self.data, FRANKA)

@@ -180,11 +180,15 @@ class MetaworldTask(Task):
         """Tasks with a goal condition (HER) and the progress reward."""
         return sorted(_GOAL_SUCCESS)
 
-    def goal_condition(self) -> GoalCondition | None:
-        if self.name not in _GOAL_SUCCESS:
+    @classmethod
+    def goal_condition_for(cls, name: str) -> GoalCondition | None:
+        if name not in _GOAL_SUCCESS:
             return None
-        axes, radius = _GOAL_SUCCESS[self.name]
+        axes, radius = _GOAL_SUCCESS[name]
         return GoalCondition(slice(4, 7), slice(36, 39), axes, radius)
+
+    def goal_condition(self) -> GoalCondition | None:
+        return self.goal_condition_for(self.name)
 
     def vices_driver(self) -> TorqueImpedance:
         return TorqueImpedance(self.arm, SAWYER_TORQUE)

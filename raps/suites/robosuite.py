@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from raps.arms.base import clip_to_workspace
 from raps.arms.osc import OscArm
 from raps.arms.osc_impedance import VariableImpedanceOscArm
 from raps.primitives import SHARED_PRIMITIVES
@@ -38,8 +39,8 @@ if importlib.util.find_spec("robosuite") is None:  # the suite registry turns th
 
 #: The nine shared primitives, then this suite's own (Table 5).
 PRIMITIVES = (*SHARED_PRIMITIVES, "top_z_grasp")
-#: The single-arm robots (robosuite 1.5 ships no xArm6); all get the same primitives, with no
-#: per-robot code.
+#: The single-arm robots (robosuite 1.5 ships no xArm6), the default first; all get the same
+#: primitives, with no per-robot code.
 ROBOTS = ("Panda", "XArm7", "Sawyer", "UR5e", "IIWA", "Jaco", "Kinova3")
 #: Lift: robosuite's own `agentview` camera (the one its image observations use by default). Door: a free
 #: camera beside the door (agentview looks at the door edge-on, mostly at the robot's base).
@@ -190,21 +191,28 @@ class RobosuiteTask(Task):
     than 4 cm above the table; Door: hinge opened more than 0.3 rad)."""
 
     rewards = ("sparse", "dense")
+    robots = ROBOTS
+    turns_hand = False  # OSC position control holds the hand's orientation
 
-    def __init__(self, name: str, seed: int = 0, robot: str = "Panda"):
+    @classmethod
+    def defaults_for(cls, name: str) -> SuiteDefaults:
+        spec = TASKS[name]
+        return SuiteDefaults(
+            primitive_set=PRIMITIVES,
+            low_level_steps=spec.low_level_steps,
+            move_range=spec.move_range,
+            horizon=5,
+            raw_horizon=500,
+            camera=spec.camera,
+        )
+
+    def __init__(self, name: str, seed: int = 0, robot: str = ROBOTS[0]):
         if name not in TASKS:
             raise ValueError(f"unknown robosuite task {name!r}; known: {task_names()}")
         if robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r} for robosuite tasks; allowed robots: {list(ROBOTS)}")
         self.name, self.robot, self.spec = name, robot, TASKS[name]
-        self.defaults = SuiteDefaults(
-            primitive_set=PRIMITIVES,
-            low_level_steps=self.spec.low_level_steps,
-            move_range=self.spec.move_range,
-            horizon=5,
-            raw_horizon=500,
-            camera=self.spec.camera,
-        )
+        self.defaults = self.defaults_for(name)
         self._seed = seed
         self._build(OscArm)
         self._object_state, n_obj, self._key = _OBJECT_STATE[name]
@@ -270,11 +278,7 @@ class RobosuiteTask(Task):
         The goal is clipped to the workspace, as the primitives' targets are."""
         arm = self.arm
         ee = arm.ee_pos()
-        goal = np.clip(
-            ee + np.asarray(action[:3], dtype=np.float64) * arm.max_delta,
-            arm.workspace_low,
-            arm.workspace_high,
-        )
+        goal = clip_to_workspace(arm, ee + np.asarray(action[:3], dtype=np.float64) * arm.max_delta)
         arm.gripper_cmd = float(action[3])
         arm.control(np.r_[(goal - ee) / arm.max_delta, arm.gripper_cmd])
         return self.success()
