@@ -320,7 +320,11 @@ def test_results_rows_copy_each_trials_metrics(tmp_path):
 
 def test_a_trial_resumes_from_the_checkpoint_raps_train_would(tmp_path):
     from raps.sweep.trial import latest_checkpoint_step
-    from raps.train import latest_checkpoint
+
+    try:
+        from raps.runs import latest_checkpoint
+    except ImportError:  # before run directories got their own module
+        from raps.train import latest_checkpoint
 
     assert latest_checkpoint_step(tmp_path) is None and latest_checkpoint(tmp_path) is None
     for step, complete in ((10, True), (20, True), (100, True), (110, False)):
