@@ -61,18 +61,20 @@ def make(
 ) -> RapsEnv:
     """Build an environment for task id `task` ("<suite>-<task>", see `list_tasks()`).
 
+    A task's static facts (the controls, rewards and robots it offers, its default horizons) are
+    `raps.suites.info(task)`; they are checked before anything is built.
+
     control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action), "raw" (the suite's native low-level
-        action), "vices" / "dmp" (the skill baselines) or, Kitchen only, "joint_velocity" (the scene's
-        native 9-D joint-velocity actuation, no weld); `raps.suites.info(task).controls` lists a task's.
+        action), "vices" / "dmp" (the skill baselines) or "joint_velocity" (a scene's native joint-velocity
+        actuation, where the suite offers it).
     obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
     horizon: decisions per episode; default 5 (multi-task 15) for primitives, else the suite's raw horizon.
-    robot: robosuite arm name (`raps.suites.info(task).robots`); other suites take None.
+    robot: the arm, for tasks that offer a choice (`info(task).robots`, the default first); else None.
     seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
     reward: "sparse" (default, as in the paper: 1.0 on a step with success, multi-task +1 per new
-        subtask), "dense" (the suite's own shaped reward after each step: Meta-World's, up to 10 per step;
-        robosuite's `reward_shaping=True` reward, 0..1; Kitchen has none) or "progress" (Meta-World tasks
-        whose success is an object-goal distance: the sparse reward plus potential-based shaping on the
-        hand-object and object-goal distances).
+        subtask), "dense" (the suite's own shaped reward after each step, where it ships one) or
+        "progress" (tasks whose success is an object-goal distance: the sparse reward plus
+        potential-based shaping on the hand-object and object-goal distances).
     Other keyword arguments go to `RapsEnv`: reward, primitive_set, dummy ("3dof" | "6dof" | None),
     stop_tolerance, terminate_on_success, success_check_every, render_mode, render_size, record_every.
     """

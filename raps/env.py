@@ -102,7 +102,7 @@ class RapsEnv(gym.Env):
         else:
             self.primitives, self.codec = [], None
             self._low_level = task.use_low_level_control(control)
-            self.arm = task.arm  # a control may rebuild it (robosuite's VICES)
+            self.arm = task.arm  # a control may rebuild it (VICES on an OSC arm)
             self.action_space = self._low_level.action_space
             self.horizon = int(horizon or self._low_level.horizon)
             self._info_args_size = int(np.prod(self.action_space.shape))
