@@ -136,12 +136,11 @@ def _tasks(args) -> int:
     import raps
 
     if args.controls:
-        from raps.suites import SUITES, available_suites
+        from raps.suites import available_suites, info
 
         for suite in [args.suite] if args.suite else available_suites():
-            raps.list_tasks(suite)  # the same check of the suite name
-            entry = SUITES[suite]
-            print(f"{suite}: {', '.join(getattr(entry.load(), entry.task_class).controls)}")
+            first, *_ = raps.list_tasks(suite)  # (the same check of the suite name)
+            print(f"{suite}: {', '.join(info(first).controls)}")
         return 0
     print("\n".join(raps.list_tasks(args.suite)))
     return 0
