@@ -60,39 +60,34 @@ class RapsEnv(gym.Env):
         render_size: int = 256,
         record_every: int = 10,
     ):
-        _check_choice("control", control, CONTROLS)
-        if control not in task.controls:
-            raise ValueError(
-                f"control={control!r} is not offered by this task; it offers {list(task.controls)}"
-            )
-        _check_choice("obs", obs, OBS_MODES)
-        _check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
-        _check_choice("reward", reward, REWARDS)
-        if reward not in task.rewards:
-            raise ValueError(f"reward={reward!r} is not offered by this task; it offers {list(task.rewards)}")
-        for label, value in (
-            ("image_size", image_size),
-            ("success_check_every", success_check_every),
-            ("render_size", render_size),
-            ("record_every", record_every),
-        ):
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{label} must be a positive integer, got {value!r}")
-        if horizon is not None and (not isinstance(horizon, (int, np.integer)) or horizon < 1):
-            raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
-        if stop_tolerance is not None and not (np.isfinite(stop_tolerance) and stop_tolerance > 0):
-            raise ValueError(f"stop_tolerance must be None or a positive float, got {stop_tolerance!r}")
+        _check_options(task, control, obs, reward, render_mode, horizon, stop_tolerance)
+        _check_positive(
+            image_size=image_size,
+            success_check_every=success_check_every,
+            render_size=render_size,
+            record_every=record_every,
+        )
         self.task = task
         self.arm = task.arm
         self.control, self.obs_mode, self.image_size = control, obs, int(image_size)
         self.reward_mode = reward
-        task.use_reward(reward)
+        task.use_reward(reward)  # before the control: robosuite's VICES rebuild keeps its reward mode
         self.stop_tolerance, self.terminate_on_success = stop_tolerance, terminate_on_success
         self.success_check_every, self.record_every = int(success_check_every), int(record_every)
         self.render_mode, self.render_size = render_mode, int(render_size)
-        d = task.defaults
+        self._set_up_actions(primitive_set, dummy, horizon)
+        self._set_up_observations()
+        self._frames: list[np.ndarray] = []
+        self._t = 0
+        self._completed: set[str] = set()  # this episode's completed subtasks (multi-task)
+        self._reached: set[str] = set()  # subtasks seen complete during the current step
+        self._bad_qacc = 0
+
+    def _set_up_actions(self, primitive_set, dummy, horizon) -> None:
+        """Action space, horizon and info layout of the control mode (primitives or a low-level one)."""
+        task, d = self.task, self.task.defaults
         self._low_level: LowLevelControl | None = None
-        if control == "primitives":
+        if self.control == "primitives":
             names = d.primitive_set if primitive_set is None else tuple(primitive_set)
             self.primitives = build_specs(names, d.low_level_steps, d.move_range, dummy)
             self.codec: ActionCodec | None = ActionCodec(self.primitives)
@@ -101,33 +96,30 @@ class RapsEnv(gym.Env):
             self._info_args_size = max(spec.num_args for spec in self.primitives)
         else:
             self.primitives, self.codec = [], None
-            self._low_level = task.use_low_level_control(control)
+            self._low_level = task.use_low_level_control(self.control)
             self.arm = task.arm  # a control may rebuild it (VICES on an OSC arm)
             self.action_space = self._low_level.action_space
             self.horizon = int(horizon or self._low_level.horizon)
             self._info_args_size = int(np.prod(self.action_space.shape))
 
-        pixel_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
+    def _set_up_observations(self) -> None:
+        task, d, size = self.task, self.task.defaults, self.image_size
+        pixel_space = spaces.Box(0, 255, (size, size, 3), np.uint8)
         self.observation_space = {
             "pixels": pixel_space,
             "state": task.state_space,
             "both": spaces.Dict({"pixels": pixel_space, "state": task.state_space}),
-        }[obs]
+        }[self.obs_mode]
         self._obs_renderer = (
-            FastRenderer(task.model, self.image_size, self.image_size, d.camera, detail=d.geometry_detail)
-            if obs != "state"
+            FastRenderer(task.model, size, size, d.camera, detail=d.geometry_detail)
+            if self.obs_mode != "state"
             else None
         )
         self._view_renderer = (
             FastRenderer(task.model, self.render_size, self.render_size, d.camera)
-            if render_mode is not None
+            if self.render_mode is not None
             else None
         )
-        self._frames: list[np.ndarray] = []
-        self._t = 0
-        self._completed: set[str] = set()  # this episode's completed subtasks (multi-task)
-        self._reached: set[str] = set()  # subtasks seen complete during the current step
-        self._bad_qacc = 0
 
     # ---- public helpers of the contract ----------------------------------------------------------
     def encode_action(self, name: str, *args: float) -> np.ndarray:
@@ -313,3 +305,24 @@ class RapsEnv(gym.Env):
 def _check_choice(label: str, value, allowed) -> None:
     if value not in allowed:
         raise ValueError(f"{label}={value!r} is not allowed; choose one of {list(allowed)}")
+
+
+def _check_options(task: Task, control, obs, reward, render_mode, horizon, stop_tolerance) -> None:
+    _check_choice("control", control, CONTROLS)
+    if control not in task.controls:
+        raise ValueError(f"control={control!r} is not offered by this task; it offers {list(task.controls)}")
+    _check_choice("obs", obs, OBS_MODES)
+    _check_choice("render_mode", render_mode, (None, *RapsEnv.metadata["render_modes"]))
+    _check_choice("reward", reward, REWARDS)
+    if reward not in task.rewards:
+        raise ValueError(f"reward={reward!r} is not offered by this task; it offers {list(task.rewards)}")
+    if horizon is not None and (not isinstance(horizon, (int, np.integer)) or horizon < 1):
+        raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
+    if stop_tolerance is not None and not (np.isfinite(stop_tolerance) and stop_tolerance > 0):
+        raise ValueError(f"stop_tolerance must be None or a positive float, got {stop_tolerance!r}")
+
+
+def _check_positive(**values) -> None:
+    for label, value in values.items():
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{label} must be a positive integer, got {value!r}")
