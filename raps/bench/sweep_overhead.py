@@ -1,5 +1,6 @@
 """`raps bench sweep-overhead`: what Ray Tune adds to a trial. The same short SAC run goes once through
-`raps train` directly and once through `raps sweep` (a local Ray, one trial), one after the other.
+`raps train` directly and once through `raps sweep` (a local Ray, one trial), in the order direct, sweep,
+direct.
 
 Reported: start-up seconds (launch to the run's first metrics row: Python imports, env and model set-up,
 and for the sweep also Ray's start and Tune's scheduling) and the steady-state env steps/s (between the
@@ -107,8 +108,12 @@ def through_sweep(fields: dict, storage: Path) -> tuple[float, float]:
 def run(task: str = "metaworld-drawer-close", steps: int = 1000, write: bool = True) -> dict:
     fields = _fields(task, steps)
     with tempfile.TemporaryDirectory(prefix="raps-sweep-overhead-") as tmp:
-        start_direct, rate_direct = direct(fields, Path(tmp) / "direct")
+        # direct, sweep, direct: the sweep is compared with the mean of the runs either side of it, so
+        # that a load that changes during the benchmark biases neither side.
+        before = direct(fields, Path(tmp) / "direct-1")
         start_sweep, rate_sweep = through_sweep(fields, Path(tmp) / "sweeps")
+        after = direct(fields, Path(tmp) / "direct-2")
+    start_direct, rate_direct = (before[0] + after[0]) / 2, (before[1] + after[1]) / 2
     result = {
         "startup_direct_s": start_direct,
         "startup_sweep_s": start_sweep,
@@ -118,11 +123,12 @@ def run(task: str = "metaworld-drawer-close", steps: int = 1000, write: bool = T
     }
     lines = [
         f"- trial: SAC over primitives from state on {task}, {steps} env steps, one torch thread, the same "
-        "command run directly and as a one-trial sweep (a local Ray), one after the other",
-        f"- start-up to the first metrics row: direct {start_direct:.1f} s, sweep {start_sweep:.1f} s "
+        "command run directly, as a one-trial sweep (a local Ray), and directly again",
+        f"- start-up to the first metrics row: direct {start_direct:.1f} s (runs before and after the sweep: "
+        f"{before[0]:.1f}, {after[0]:.1f}), sweep {start_sweep:.1f} s "
         f"(Ray adds {start_sweep - start_direct:.1f} s)",
-        f"- steady state: direct {rate_direct:.1f} env steps/s, sweep {rate_sweep:.1f} env steps/s: "
-        f"ratio **{result['ratio']:.3f}** (target >= 0.95)",
+        f"- steady state: direct {rate_direct:.1f} env steps/s ({before[1]:.1f}, {after[1]:.1f}), sweep "
+        f"{rate_sweep:.1f} env steps/s: ratio **{result['ratio']:.3f}** (target >= 0.95)",
     ]
     if write:
         append_report(
