@@ -1,263 +1,157 @@
-"""The `raps` command line: `raps demo`, `raps bench <name>`, `raps tasks`."""
+"""The `raps` command line: one tyro application whose subcommands are the entries of `COMMANDS`.
+
+`raps --help` lists the commands, `raps COMMAND --help` a command's flags, `raps bench --help` the
+benchmarks of `raps.bench.registry`. Each command's flags are a dataclass (`raps train`'s is
+`raps.train.TrainConfig`, `raps eval`'s `raps.evaluate.EvalConfig`) and its run function imports what
+the work needs (torch, matplotlib, Ray) only when it runs: `raps --help` and `raps tasks` import none
+of them.
+
+Errors: flags tyro cannot parse exit with tyro's message and status 2 (`SystemExit`); values it parses
+but a command rejects raise `ValueError`, which `main` prints as `raps: error: ...` and returns 2.
+"""
 
 from __future__ import annotations
 
-import argparse
-import shlex
+import dataclasses
 import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Any, Literal, Union
 
-BENCHES = (
-    "overhead",
-    "render",
-    "episode",
-    "stop-tolerance",
-    "learning",
-    "dreamer-throughput",
-    "robosuite-overhead",
-    "robosuite-episode",
-    "robosuite-scripted",
-    "sweep-overhead",
-    "skills-overhead",
-    "all",
-)
+import tyro
 
-PLOT_METRICS = ("eval_success", "train_success", "eval_return", "train_return")
+PlotMetric = Literal["eval_success", "train_success", "eval_return", "train_return"]
 
 
-def _demo(args) -> int:
-    from raps.demo import DemoConfig, run
-
-    if args.train_steps < 0:
-        raise ValueError(f"--train-steps must be >= 0, got {args.train_steps}")
-    run(
-        DemoConfig(
-            out=Path(args.out),
-            seeds=args.seeds,
-            video_size=args.video_size,
-            record_every=args.record_every,
-            train_steps=args.train_steps,
-        )
-    )
-    return 0
+@dataclass
+class Demo:
+    out: Path = Path("demo_out")
+    """Output directory."""
+    seeds: int = 5
+    """Seeds per task for the success table."""
+    video_size: int = 256
+    """Video frame edge in pixels."""
+    record_every: int = 20
+    """Low-level steps per video frame."""
+    train_steps: int = 4000
+    """SAC training steps over primitives (0 skips the training part)."""
 
 
-def _bench(args) -> int:
-    from raps.bench import episode, overhead, render, stop_tolerance
-
-    names = ("overhead", "render", "episode", "stop-tolerance") if args.name == "all" else (args.name,)
-    for name in names:
-        if name == "overhead":
-            overhead.run(args.task or "metaworld-drawer-close", success_check_every=args.success_check_every)
-        elif name == "render":
-            render.run(args.task or "metaworld-drawer-close")
-        elif name == "episode":
-            episode.run(args.task or "metaworld-drawer-close")
-        elif name == "stop-tolerance":
-            stop_tolerance.run(args.task or "metaworld-reach")
-        elif name == "robosuite-scripted":
-            from raps.bench import robosuite as rs_bench
-
-            tasks = tuple(args.task.split(",")) if args.task else ("robosuite-lift", "robosuite-door")
-            robots = tuple(args.robot.split(",")) if args.robot else None
-            rs_bench.scripted(tasks, robots, seeds=args.seeds or 20)
-        elif name in ("robosuite-overhead", "robosuite-episode"):
-            from raps.bench import robosuite as rs_bench
-
-            bench = rs_bench.overhead if name == "robosuite-overhead" else rs_bench.episode
-            bench(args.task or "robosuite-lift", robot=args.robot or "Panda")
-        elif name == "skills-overhead":
-            from raps.bench import skills_overhead
-
-            skills_overhead.run(tuple(args.task.split(",")) if args.task else skills_overhead.DEFAULT_TASKS)
-        elif name == "sweep-overhead":
-            from raps.bench import sweep_overhead
-
-            sweep_overhead.run(task=args.task or "metaworld-drawer-close", steps=args.steps)
-        elif name == "dreamer-throughput":
-            from raps.bench import dreamer_throughput
-
-            dreamer_throughput.run(obs=args.obs, compare=args.compare)
-        elif name == "learning":
-            from raps.bench import learning
-
-            tasks = (
-                tuple(args.task.split(","))
-                if args.task
-                else ("metaworld-drawer-close", "metaworld-sweep-into")
-            )
-            learning.run(
-                tasks=tasks,
-                seeds=tuple(range(args.seeds or 3)),
-                minutes=args.minutes,
-                reward=args.reward,
-                task_seed=args.task_seed,
-                train_args=tuple(shlex.split(args.train_args)),
-            )
-    return 0
+@dataclass
+class Plot:
+    runs: Annotated[tyro.conf.Positional[tuple[Path, ...]], tyro.conf.arg(metavar="RUN_DIR...")]
+    """Run directories (one or more)."""
+    out: Path = Path("plots/curves.png")
+    """Output PNG stem: <stem>_<metric>.png, one file per figure."""
+    metric: tuple[PlotMetric, ...] | None = None
+    """Curves to draw (default: eval_success train_success; none with --usage alone)."""
+    usage: bool = False
+    """The eval policy's primitive usage vs env steps: <stem>_eval_usage.png (calls per primitive)
+    and <stem>_eval_unique_primitives.png (unique primitives per episode, mean +- std over the runs)."""
 
 
-def _train(argv: list[str]) -> int:
-    import tyro
+@dataclass
+class Tasks:
+    suite: str | None = None
+    """Only this suite's tasks (default: every installed suite's)."""
+    controls: bool = False
+    """List each suite's control modes instead of its task ids."""
 
-    from raps.train import TrainConfig, train
 
-    cfg = tyro.cli(TrainConfig, args=argv, prog="raps train")
+@dataclass
+class Sweep:
+    file: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="FILE")]
+    """Experiment file, e.g. experiments/metaworld-six.yaml."""
+    scale: Literal["cpu", "full"] = "cpu"
+    """The file's scale."""
+    address: str | None = None
+    """Join a running Ray cluster (auto, HOST:PORT or ray://HOST:PORT); default: start a local Ray."""
+    max_concurrent: int | None = None
+    """Trials running at once."""
+    storage: str = "sweeps"
+    """Directory of sweeps (<storage>/<name>-<scale>); on a cluster a path every node shares."""
+    resume: bool = False
+    """Continue a sweep: only unfinished trials run."""
+    dry_run: bool = False
+    """Validate, print the trials and their cost, exit."""
+
+
+@dataclass
+class Report:
+    sweep_dir: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="SWEEP_DIR")]
+    """A sweep directory (<storage>/<name>-<scale>)."""
+    out: Path | None = None
+    """Output directory (default: SWEEP_DIR/report)."""
+
+
+def _check_positive(flag: str, value: int) -> None:
+    if value < 1:
+        raise ValueError(f"--{flag} must be a positive integer, got {value}")
+
+
+def _train(cfg, args: Sequence[str]) -> int:
+    from raps.train import train
+
     # A resume without --total-steps continues to the saved run's target, not to the CLI default.
-    steps_given = any(a.split("=")[0].replace("_", "-") == "--total-steps" for a in argv)
+    steps_given = any(a.split("=")[0].replace("_", "-") == "--total-steps" for a in args)
     train(cfg, keep_total_steps=cfg.resume and not steps_given)
     return 0
 
 
-def _eval(argv: list[str]) -> int:
-    import tyro
+def _eval(cfg, _args: Sequence[str]) -> int:
+    from raps.evaluate import evaluate_run
 
-    from raps.evaluate import EvalConfig, evaluate_run
-
-    evaluate_run(tyro.cli(EvalConfig, args=argv, prog="raps eval"))
+    evaluate_run(cfg)
     return 0
 
 
-def _plot(args) -> int:
+def _plot(options: Plot, _args: Sequence[str]) -> int:
     from raps.analysis.plots import plot_runs, plot_usage
 
-    runs = [Path(r) for r in args.runs]
+    if not options.runs:
+        raise ValueError("raps plot needs at least one run directory")
     # --usage alone draws the usage figures only; with --metric, the curves too.
-    metrics = args.metric or ([] if args.usage else list(PLOT_METRICS[:2]))
+    metrics = options.metric or (() if options.usage else ("eval_success", "train_success"))
+    stem = options.out.with_suffix("").as_posix()
     for metric in metrics:
-        out = plot_runs(runs, Path(args.out).with_suffix("").as_posix() + f"_{metric}.png", metric=metric)
-        print(f"wrote {out}")
-    for out in plot_usage(runs, Path(args.out)) if args.usage else ():
+        print(f"wrote {plot_runs(list(options.runs), f'{stem}_{metric}.png', metric=metric)}")
+    for out in plot_usage(list(options.runs), options.out) if options.usage else ():
         print(f"wrote {out}")
     return 0
 
 
-def _tasks(args) -> int:
+def _bench(options, _args: Sequence[str]) -> int:
+    options.run()
+    return 0
+
+
+def _tasks(options: Tasks, _args: Sequence[str]) -> int:
     import raps
 
-    if args.controls:
+    if options.controls:
         from raps.suites import available_suites, info
 
-        for suite in [args.suite] if args.suite else available_suites():
+        for suite in [options.suite] if options.suite else available_suites():
             first, *_ = raps.list_tasks(suite)  # (the same check of the suite name)
             print(f"{suite}: {', '.join(info(first).controls)}")
         return 0
-    print("\n".join(raps.list_tasks(args.suite)))
+    print("\n".join(raps.list_tasks(options.suite)))
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="raps", description="Robot RL over parameterized action primitives."
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("train", help="train dreamer / sac / ppo on a task (raps train --help)", add_help=False)
-    sub.add_parser("eval", help="evaluate a run's latest checkpoint (raps eval --help)", add_help=False)
-    demo = sub.add_parser(
-        "demo",
-        help="a short SAC run over primitives, then the scripted solutions of every suite: videos + plots",
-    )
-    demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
-    demo.add_argument("--seeds", type=_positive, default=5, help="seeds per task for the success table")
-    demo.add_argument("--video-size", type=_positive, default=256, help="video frame edge in pixels")
-    demo.add_argument("--record-every", type=_positive, default=20, help="low-level steps per video frame")
-    demo.add_argument(
-        "--train-steps",
-        type=int,
-        default=4000,
-        help="SAC training steps over primitives (0 skips the training part)",
-    )
-    demo.set_defaults(func=_demo)
-    bench = sub.add_parser("bench", help="benchmarks; results are appended to docs/benchmarks.md")
-    bench.add_argument("name", choices=BENCHES)
-    bench.add_argument("--task", default=None, help="task id (default depends on the benchmark)")
-    bench.add_argument(
-        "--success-check-every",
-        type=_positive,
-        default=50,
-        help="success probe interval for the overhead benchmark",
-    )
-    bench.add_argument(
-        "--robot",
-        default=None,
-        help="robosuite-*: the arm (default Panda); robosuite-scripted: comma-separated (default: all)",
-    )
-    bench.add_argument("--obs", default="pixels", choices=["pixels", "state"], help="dreamer-throughput: obs")
-    bench.add_argument(
-        "--compare",
-        action="store_true",
-        help="dreamer-throughput: also time the code before the decoder speed-up, side by side",
-    )
-    bench.add_argument("--minutes", type=float, default=15.0, help="learning: wall-clock budget per run")
-    bench.add_argument(
-        "--steps", type=_positive, default=1000, help="sweep-overhead: env steps of the timed trial"
-    )
-    bench.add_argument(
-        "--reward",
-        default="sparse",
-        choices=["sparse", "dense", "progress"],
-        help=(
-            "learning: the task reward (sparse: success, as in the paper; dense: the suite's shaped "
-            "reward; progress: success plus distance shaping, Meta-World sweep-into and hand-insert)"
-        ),
-    )
-    bench.add_argument(
-        "--train-args",
-        default="",
-        help="learning: extra `raps train` flags for every run, e.g. --train-args='--sac.her'",
-    )
-    bench.add_argument(
-        "--task-seed",
-        type=int,
-        default=None,
-        help=(
-            "learning: build every run's task with this seed (one Meta-World placement for all seeds, as "
-            "in the paper); default: each seed its own placement"
-        ),
-    )
-    bench.add_argument(
-        "--seeds",
-        type=_positive,
-        default=None,
-        help="learning: seeds per task and control (default 3); robosuite-scripted: seeds (default 20)",
-    )
-    bench.set_defaults(func=_bench)
-    plot = sub.add_parser(
-        "plot",
-        help="learning curves of runs: success vs env steps / wall-clock / updates; eval primitive usage",
-    )
-    plot.add_argument("runs", nargs="+", help="run directories")
-    plot.add_argument(
-        "--out", default="plots/curves.png", help="output PNG stem: <stem>_<metric>.png, one file per figure"
-    )
-    plot.add_argument(
-        "--metric",
-        nargs="+",
-        default=None,
-        choices=PLOT_METRICS,
-        help="curves to draw (default: eval_success train_success; none with --usage alone)",
-    )
-    plot.add_argument(
-        "--usage",
-        action="store_true",
-        help=(
-            "the eval policy's primitive usage vs env steps: <stem>_eval_usage.png (calls per primitive, "
-            "mean over the runs) and <stem>_eval_unique_primitives.png (unique primitives per episode, "
-            "mean +- std)"
-        ),
-    )
-    plot.set_defaults(func=_plot)
-    _add_sweep_commands(sub)
-    tasks = sub.add_parser("tasks", help="list the registered task ids")
-    tasks.add_argument("--suite", default=None)
-    tasks.add_argument(
-        "--controls", action="store_true", help="list each suite's control modes instead of its task ids"
-    )
-    tasks.set_defaults(func=_tasks)
-    return parser
+def _demo(options: Demo, _args: Sequence[str]) -> int:
+    from raps.demo import DemoConfig, run
+
+    for flag in ("seeds", "video_size", "record_every"):
+        _check_positive(flag.replace("_", "-"), getattr(options, flag))
+    if options.train_steps < 0:
+        raise ValueError(f"--train-steps must be >= 0, got {options.train_steps}")
+    run(DemoConfig(**dataclasses.asdict(options)))
+    return 0
 
 
-def _sweep(args) -> int:
+def _sweep(options: Sweep, _args: Sequence[str]) -> int:
     import os
     import shlex
 
@@ -265,23 +159,27 @@ def _sweep(args) -> int:
     from raps.sweep.experiment import load
     from raps.sweep.runner import SweepOptions, run_sweep
 
-    exp = load(args.file, args.scale)
-    if args.dry_run:
-        concurrency = args.max_concurrent or max(1, int((os.cpu_count() or 1) // exp.cpus))
-        print(dry_run_text(exp, concurrency=concurrency if args.address is None else None))
+    if options.max_concurrent is not None:
+        _check_positive("max-concurrent", options.max_concurrent)
+    exp = load(options.file, options.scale)
+    if options.dry_run:
+        concurrency = options.max_concurrent or max(1, int((os.cpu_count() or 1) // exp.cpus))
+        print(dry_run_text(exp, concurrency=concurrency if options.address is None else None))
         return 0
-    given = [args.file, "--scale", args.scale]
-    for flag, value in (("--address", args.address), ("--max-concurrent", args.max_concurrent)):
+    given = [options.file, "--scale", options.scale]
+    for flag, value in (("--address", options.address), ("--max-concurrent", options.max_concurrent)):
         given += [flag, str(value)] if value is not None else []
-    given += ["--storage", args.storage] + (["--resume"] if args.resume else [])
-    options = SweepOptions(
-        storage=Path(args.storage),
-        address=args.address,
-        max_concurrent=args.max_concurrent,
-        resume=args.resume,
-        command=shlex.join(["raps", "sweep", *given]),
+    given += ["--storage", options.storage] + (["--resume"] if options.resume else [])
+    outcome = run_sweep(
+        exp,
+        SweepOptions(
+            storage=Path(options.storage),
+            address=options.address,
+            max_concurrent=options.max_concurrent,
+            resume=options.resume,
+            command=shlex.join(["raps", "sweep", *given]),
+        ),
     )
-    outcome = run_sweep(exp, options)
     print(
         f"sweep {outcome.directory}: {len(outcome.done)} done, {len(outcome.failed)} failed, "
         f"{len(outcome.unfinished)} unfinished; results.csv and summary.csv written"
@@ -291,60 +189,104 @@ def _sweep(args) -> int:
     return 0 if not outcome.failed and not outcome.unfinished else 1
 
 
-def _report(args) -> int:
+def _report(options: Report, _args: Sequence[str]) -> int:
     from raps.sweep.report import write_report
 
-    print(f"wrote {write_report(Path(args.sweep_dir), Path(args.out) if args.out else None)}")
+    print(f"wrote {write_report(options.sweep_dir, options.out)}")
     return 0
 
 
-def _add_sweep_commands(sub) -> None:
-    sweep = sub.add_parser(
-        "sweep",
-        help="run an experiment file's grid of raps train runs on Ray Tune (local Ray or a cluster)",
-    )
-    sweep.add_argument("file", help="experiment file, e.g. experiments/metaworld-six.yaml")
-    sweep.add_argument("--scale", default="cpu", choices=["cpu", "full"], help="the file's scale")
-    sweep.add_argument(
-        "--address",
-        default=None,
-        help="join a running Ray cluster (auto, HOST:PORT or ray://HOST:PORT); default: start a local Ray",
-    )
-    sweep.add_argument("--max-concurrent", type=_positive, default=None, help="trials running at once")
-    sweep.add_argument(
-        "--storage",
-        default="sweeps",
-        help="directory of sweeps (<storage>/<name>-<scale>); on a cluster a path every node shares",
-    )
-    sweep.add_argument("--resume", action="store_true", help="continue a sweep: only unfinished trials run")
-    sweep.add_argument("--dry-run", action="store_true", help="validate, print the trials and cost, exit")
-    sweep.set_defaults(func=_sweep)
-    report = sub.add_parser("report", help="figures and REPORT.md (with the claims table) of a sweep")
-    report.add_argument("sweep_dir", help="a sweep directory (<storage>/<name>-<scale>)")
-    report.add_argument("--out", default=None, help="output directory (default: SWEEP_DIR/report)")
-    report.set_defaults(func=_report)
+def _train_config() -> type:
+    from raps.train import TrainConfig  # torch-free: the config lives apart from the trainers
+
+    return TrainConfig
 
 
-def _positive(text: str) -> int:
+def _eval_config() -> type:
+    from raps.evaluate import EvalConfig
+
+    return EvalConfig
+
+
+def _benchmarks() -> Any:
+    """`raps bench`'s subcommands: one per entry of the benchmark registry."""
+    from raps.bench.registry import BENCHMARKS
+
+    return Union[  # noqa: UP007 (tyro reads a typing.Union of annotated options)
+        tuple(
+            Annotated[b.options, tyro.conf.subcommand(name, description=b.description)]
+            for name, b in BENCHMARKS.items()
+        )
+    ]
+
+
+@dataclass(frozen=True)
+class Command:
+    description: str
+    """One line, listed by `raps --help`."""
+    options: Callable[[], Any]
+    """Returns the type tyro parses the command's flags into (a dataclass, or a Union of subcommands)."""
+    run: Callable[[Any, Sequence[str]], int]
+    """Runs the command with its parsed options and its own arguments (argv after the command's name,
+    for rules that depend on what was typed); returns the exit status."""
+
+
+COMMANDS: dict[str, Command] = {
+    "train": Command(
+        "train dreamer / sac / ppo on a task (every field: raps train --help)",
+        _train_config,
+        _train,
+    ),
+    "eval": Command("evaluate a run's latest (or best) checkpoint", _eval_config, _eval),
+    "plot": Command(
+        "learning curves of runs: success vs env steps / wall-clock / updates; eval primitive usage",
+        lambda: Plot,
+        _plot,
+    ),
+    "bench": Command("benchmarks; results are appended to docs/benchmarks.md", _benchmarks, _bench),
+    "tasks": Command("list the registered task ids (or each suite's control modes)", lambda: Tasks, _tasks),
+    "demo": Command(
+        "a short SAC run over primitives, then the scripted solutions of every suite: videos + plots",
+        lambda: Demo,
+        _demo,
+    ),
+    "sweep": Command(
+        "run an experiment file's grid of raps train runs on Ray Tune (local Ray or a cluster)",
+        lambda: Sweep,
+        _sweep,
+    ),
+    "report": Command("figures and REPORT.md (with the claims table) of a sweep", lambda: Report, _report),
+}
+
+
+def _application() -> Any:
+    """The tyro type of the whole command line: a Union with one subcommand per entry of `COMMANDS`."""
+    return Union[  # noqa: UP007
+        tuple(
+            Annotated[
+                Any, tyro.conf.subcommand(name, description=c.description, constructor_factory=c.options)
+            ]
+            for name, c in COMMANDS.items()
+        )
+    ]
+
+
+def parse(argv: Sequence[str]) -> Any:
+    """The options `raps ARGV` would run with (tyro exits with status 2 on flags it cannot parse)."""
+    return tyro.cli(
+        _application(),
+        args=list(argv),
+        prog="raps",
+        description="Robot RL over parameterized action primitives (RAPS) on MuJoCo.",
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    options = parse(argv)
+    # A successful parse starts with the command's name: the application has no flags of its own.
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-TYRO_COMMANDS = {"train": _train, "eval": _eval}
-
-
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        if argv and argv[0] in TYRO_COMMANDS:
-            return TYRO_COMMANDS[argv[0]](argv[1:])
-        args = build_parser().parse_args(argv)
-        return args.func(args)
+        return COMMANDS[argv[0]].run(options, argv[1:])
     except ValueError as e:
         print(f"raps: error: {e}", file=sys.stderr)
         return 2

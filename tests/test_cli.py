@@ -1,10 +1,15 @@
-"""The command line: demo end to end (scripted part), plot, tasks, argument errors."""
+"""The command line: demo end to end (scripted part), plot, tasks, bench dispatch, sweep --dry-run,
+argument errors."""
 
 import csv
+from pathlib import Path
 
 import imageio.v2 as imageio
+import pytest
 
 from raps.cli import main
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
 def test_demo_writes_videos_sheet_and_table(tmp_path, capsys):
@@ -82,3 +87,90 @@ def test_plot_labels_name_non_paper_settings(tmp_path):
         == "sac primitives s2 dense self-imitation 5 filter keep 500"
     )
     assert run_label(tmp_path / "missing") == "missing"
+
+
+def _record_calls(monkeypatch, module, function: str, calls: list) -> None:
+    """Replace a benchmark's entry point with one that records its arguments (nothing runs)."""
+    monkeypatch.setattr(module, function, lambda *args, **kwargs: calls.append((function, args, kwargs)))
+
+
+def test_bench_all_runs_the_quick_set_with_each_default_or_the_given_task(monkeypatch):
+    from raps.bench import episode, overhead, render, stop_tolerance
+
+    calls = []
+    for module in (overhead, render, episode, stop_tolerance):
+        _record_calls(monkeypatch, module, "run", calls)
+    assert main(["bench", "all"]) == 0
+    assert [(c[1], c[2]) for c in calls] == [
+        (("metaworld-drawer-close",), {"success_check_every": 50}),
+        (("metaworld-drawer-close",), {}),
+        (("metaworld-drawer-close",), {}),
+        (("metaworld-reach",), {}),
+    ]
+    calls.clear()
+    assert main(["bench", "all", "--task", "kitchen-microwave", "--success-check-every", "10"]) == 0
+    assert [(c[1], c[2]) for c in calls] == [
+        (("kitchen-microwave",), {"success_check_every": 10}),
+        (("kitchen-microwave",), {}),
+        (("kitchen-microwave",), {}),
+        (("kitchen-microwave",), {}),
+    ]
+
+
+def test_documented_bench_flags_reach_the_benchmark(monkeypatch):
+    from raps.bench import learning, robosuite
+
+    calls = []
+    _record_calls(monkeypatch, learning, "run", calls)
+    _record_calls(monkeypatch, robosuite, "scripted", calls)
+    argv = ["bench", "learning", "--minutes", "15", "--seeds", "3", "--reward", "dense", "--task", "T1,T2"]
+    assert main([*argv, "--task-seed", "42", "--train-args=--sac.her --sac.her-goals 2"]) == 0
+    assert calls.pop() == (
+        "run",
+        (),
+        {
+            "tasks": ("T1", "T2"),
+            "seeds": (0, 1, 2),
+            "minutes": 15.0,
+            "reward": "dense",
+            "task_seed": 42,
+            "train_args": ("--sac.her", "--sac.her-goals", "2"),
+        },
+    )
+    assert main(["bench", "robosuite-scripted", "--task", "robosuite-door", "--robot", "XArm7"]) == 0
+    assert calls.pop() == ("scripted", (("robosuite-door",), ("XArm7",)), {"seeds": 20})
+    assert main(["bench", "robosuite-scripted"]) == 0  # every arm on the default tasks
+    assert calls.pop() == ("scripted", (("robosuite-lift", "robosuite-door"), None), {"seeds": 20})
+
+
+def test_a_flag_of_another_benchmark_is_rejected_before_anything_runs(monkeypatch, capsys):
+    from raps.bench import render
+
+    calls = []
+    _record_calls(monkeypatch, render, "run", calls)
+    with pytest.raises(SystemExit) as done:
+        main(["bench", "render", "--minutes", "3"])
+    assert done.value.code == 2 and "--minutes" in capsys.readouterr().err and not calls
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["bench", "learning", "--seeds", "0"], "--seeds must be a positive number, got 0"),
+        (["bench", "sweep-overhead", "--steps", "-5"], "--steps must be a positive number, got -5"),
+        (["bench", "skills-overhead", "--task", ","], "--task needs at least one task id"),
+        (["demo", "--video-size", "0"], "--video-size must be a positive integer, got 0"),
+        (["demo", "--train-steps", "-1"], "--train-steps must be >= 0, got -1"),
+        (["sweep", str(EXPERIMENTS / "metaworld-six.yaml"), "--max-concurrent", "0"], "--max-concurrent"),
+        (["plot"], "raps plot needs at least one run directory"),
+    ],
+)
+def test_bad_values_are_errors_with_status_2(argv, message, capsys):
+    assert main(argv) == 2
+    assert f"raps: error: {message}" in capsys.readouterr().err
+
+
+def test_sweep_dry_run_prints_the_trials_and_their_cost(capsys):
+    pytest.importorskip("yaml")
+    assert main(["sweep", str(EXPERIMENTS / "metaworld-six.yaml"), "--scale", "cpu", "--dry-run"]) == 0
+    assert "experiment metaworld-six, scale cpu: 36 trials" in capsys.readouterr().out

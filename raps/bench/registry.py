@@ -1,0 +1,252 @@
+"""The benchmarks behind `raps bench NAME`: each is an options dataclass (its flags, with their defaults
+and help) whose `run()` runs it, registered in `BENCHMARKS` under its name with a one-line description.
+
+Adding a benchmark: write its module, add an options class here and one `BENCHMARKS` entry; the command
+line (`raps bench --help`, `raps bench NAME --help`) follows from the entry. The options classes import
+their benchmark module only in `run()`, so listing the benchmarks imports neither torch nor a simulator
+binding beyond `raps` itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+
+class Options(Protocol):
+    """What a benchmark's options provide: the benchmark itself, run with them."""
+
+    def run(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    options: type[Options]
+    """A dataclass of the benchmark's flags; `options(...).run()` runs it."""
+    description: str
+    """One line, listed by `raps bench --help`."""
+
+
+def _check_positive(flag: str, value: int | float) -> None:
+    if value <= 0:
+        raise ValueError(f"--{flag} must be a positive number, got {value}")
+
+
+def _task_list(flag_value: str) -> tuple[str, ...]:
+    tasks = tuple(t.strip() for t in flag_value.split(",") if t.strip())
+    if not tasks:
+        raise ValueError(f"--task needs at least one task id (comma-separated), got {flag_value!r}")
+    return tasks
+
+
+@dataclass
+class Overhead:
+    task: str = "metaworld-drawer-close"
+    """Task id."""
+    success_check_every: int = 50
+    """Success probe interval of the primitive env, in low-level steps."""
+
+    def run(self) -> None:
+        from raps.bench import overhead
+
+        _check_positive("success-check-every", self.success_check_every)
+        overhead.run(self.task, success_check_every=self.success_check_every)
+
+
+@dataclass
+class Render:
+    task: str = "metaworld-drawer-close"
+    """Task id."""
+
+    def run(self) -> None:
+        from raps.bench import render
+
+        render.run(self.task)
+
+
+@dataclass
+class Episode:
+    task: str = "metaworld-drawer-close"
+    """Task id."""
+
+    def run(self) -> None:
+        from raps.bench import episode
+
+        episode.run(self.task)
+
+
+@dataclass
+class StopTolerance:
+    task: str = "metaworld-reach"
+    """Task id."""
+
+    def run(self) -> None:
+        from raps.bench import stop_tolerance
+
+        stop_tolerance.run(self.task)
+
+
+@dataclass
+class Learning:
+    task: str = "metaworld-drawer-close,metaworld-sweep-into"
+    """Task ids, comma-separated."""
+    seeds: int = 3
+    """Seeds per task and control (seeds 0 .. N-1)."""
+    minutes: float = 15.0
+    """Wall-clock budget per run."""
+    reward: Literal["sparse", "dense", "progress"] = "sparse"
+    """The task reward (sparse: success, as in the paper; dense: the suite's shaped reward;
+    progress: success plus distance shaping, Meta-World sweep-into and hand-insert)."""
+    task_seed: int | None = None
+    """Build every run's task with this seed (one Meta-World placement for all seeds, as in the
+    paper); default: each seed its own placement."""
+    train_args: str = ""
+    """Extra `raps train` flags for every run, e.g. --train-args='--sac.her'."""
+
+    def run(self) -> None:
+        from raps.bench import learning
+
+        _check_positive("seeds", self.seeds)
+        _check_positive("minutes", self.minutes)
+        learning.run(
+            tasks=_task_list(self.task),
+            seeds=tuple(range(self.seeds)),
+            minutes=self.minutes,
+            reward=self.reward,
+            task_seed=self.task_seed,
+            train_args=tuple(shlex.split(self.train_args)),
+        )
+
+
+@dataclass
+class DreamerThroughput:
+    obs: Literal["pixels", "state"] = "pixels"
+    """The observations of the timed batches."""
+    compare: bool = False
+    """Also time the code before the decoder speed-up, side by side."""
+
+    def run(self) -> None:
+        from raps.bench import dreamer_throughput
+
+        dreamer_throughput.run(obs=self.obs, compare=self.compare)
+
+
+@dataclass
+class RobosuiteOverhead:
+    task: str = "robosuite-lift"
+    """Task id."""
+    robot: str = "Panda"
+    """The arm."""
+
+    def run(self) -> None:
+        from raps.bench import robosuite
+
+        robosuite.overhead(self.task, robot=self.robot)
+
+
+@dataclass
+class RobosuiteEpisode(RobosuiteOverhead):
+    def run(self) -> None:
+        from raps.bench import robosuite
+
+        robosuite.episode(self.task, robot=self.robot)
+
+
+@dataclass
+class RobosuiteScripted:
+    task: str = "robosuite-lift,robosuite-door"
+    """Task ids, comma-separated."""
+    robot: str | None = None
+    """Arms, comma-separated (default: every arm)."""
+    seeds: int = 20
+    """Randomized seeds per arm and task."""
+
+    def run(self) -> None:
+        from raps.bench import robosuite
+
+        _check_positive("seeds", self.seeds)
+        robots = tuple(r.strip() for r in self.robot.split(",")) if self.robot else None
+        robosuite.scripted(_task_list(self.task), robots, seeds=self.seeds)
+
+
+@dataclass
+class SweepOverhead:
+    task: str = "metaworld-drawer-close"
+    """Task id."""
+    steps: int = 1000
+    """Env steps of the timed trial."""
+
+    def run(self) -> None:
+        from raps.bench import sweep_overhead
+
+        _check_positive("steps", self.steps)
+        sweep_overhead.run(task=self.task, steps=self.steps)
+
+
+@dataclass
+class SkillsOverhead:
+    task: str = "metaworld-drawer-close,kitchen-microwave,robosuite-lift"
+    """Task ids, comma-separated (one per suite)."""
+
+    def run(self) -> None:
+        from raps.bench import skills_overhead
+
+        skills_overhead.run(_task_list(self.task))
+
+
+#: What `raps bench all` runs: the benchmarks that take minutes, not hours.
+QUICK = ("overhead", "render", "episode", "stop-tolerance")
+
+
+@dataclass
+class All:
+    task: str | None = None
+    """Task id for every benchmark of the set (default: each benchmark's own)."""
+    success_check_every: int = 50
+    """overhead: success probe interval, in low-level steps."""
+
+    def run(self) -> None:
+        given = {"success_check_every": self.success_check_every}
+        if self.task is not None:
+            given["task"] = self.task
+        for name in QUICK:
+            options = BENCHMARKS[name].options
+            # Each benchmark takes the flags of `all` it has; its own defaults fill the rest.
+            own = {f.name for f in dataclasses.fields(options)}
+            options(**{k: v for k, v in given.items() if k in own}).run()
+
+
+BENCHMARKS: dict[str, Benchmark] = {
+    "overhead": Benchmark(Overhead, "time per low-level step of a primitive env.step vs a bare MuJoCo loop"),
+    "render": Benchmark(Render, "64x64 frames/s of the env's renderer vs MuJoCo's Renderer, same scene"),
+    "episode": Benchmark(
+        Episode, "episode wall-clock, primitives vs raw actions: simulated, and modelled on a robot"
+    ),
+    "stop-tolerance": Benchmark(
+        StopTolerance, "low-level steps and final pose error of the early stop vs the fixed horizon"
+    ),
+    "learning": Benchmark(
+        Learning, "SAC over primitives vs raw actions from state, equal wall-clock per run"
+    ),
+    "dreamer-throughput": Benchmark(
+        DreamerThroughput, "Dreamer world-model updates: sequences/s and where an update's time goes"
+    ),
+    "robosuite-overhead": Benchmark(
+        RobosuiteOverhead, "OSC iterations/s of a primitive env.step vs robosuite's own env.step loop"
+    ),
+    "robosuite-episode": Benchmark(
+        RobosuiteEpisode, "robosuite episode wall-clock from 64x64 pixels, primitives vs raw OSC actions"
+    ),
+    "robosuite-scripted": Benchmark(
+        RobosuiteScripted, "success of the scripted robosuite solutions as an arm x task table"
+    ),
+    "sweep-overhead": Benchmark(
+        SweepOverhead, "what Ray Tune adds to a trial: the same SAC run directly and through raps sweep"
+    ),
+    "skills-overhead": Benchmark(
+        SkillsOverhead, "time per low-level step of the VICES and DMP baselines vs raw control"
+    ),
+    "all": Benchmark(All, f"the quick set, one after the other: {', '.join(QUICK)}"),
+}
