@@ -1,0 +1,65 @@
+"""Checkpoints: `<run>/checkpoints/step_<n>/`, the algorithm's files plus `counters.json`, which is
+written last, so that a checkpoint with counters is complete; and the generator states that make a
+resumed run draw what the uninterrupted one would have drawn."""
+
+from __future__ import annotations
+
+import json
+import random
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+COUNTERS = "counters.json"
+
+
+def checkpoint_dir(run: Path, step: int) -> Path:
+    return Path(run) / "checkpoints" / f"step_{step}"
+
+
+def checkpoint_step(checkpoint: Path) -> int:
+    """The env step a checkpoint directory (`step_<n>`) was taken at."""
+    return int(Path(checkpoint).name.split("_")[1])
+
+
+def latest_checkpoint(run: Path) -> Path | None:
+    """The run's last complete checkpoint (one whose counters were written), or None."""
+    ckpts = sorted((Path(run) / "checkpoints").glob("step_*"), key=checkpoint_step)
+    complete = [c for c in ckpts if (c / COUNTERS).exists()]
+    return complete[-1] if complete else None
+
+
+def write_checkpoint(run: Path, step: int, write_files: Callable[[Path], dict], counters: dict) -> Path:
+    """Create the step's checkpoint directory, let `write_files` fill it with the algorithm's files (it
+    returns counters of its own to add), then write the counters: from then on the checkpoint counts."""
+    path = checkpoint_dir(run, step)
+    path.mkdir(parents=True, exist_ok=True)
+    extra = write_files(path)
+    (path / COUNTERS).write_text(json.dumps({**counters, **(extra or {})}))
+    return path
+
+
+def read_counters(checkpoint: Path) -> dict:
+    return json.loads((Path(checkpoint) / COUNTERS).read_text())
+
+
+def rng_state(action_space) -> dict:
+    """The global generators a learner may draw from (torch, NumPy's, Python's) and an action space's."""
+    import torch
+
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+        "action_space": action_space.np_random.bit_generator.state,
+    }
+
+
+def set_rng_state(state: dict, action_space) -> None:
+    import torch
+
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+    action_space.np_random.bit_generator.state = state["action_space"]

@@ -1,0 +1,239 @@
+"""The run bookkeeping every trainer shares: counts, metrics rows, TensorBoard scalars, progress output,
+the best policy, checkpoints, and when each falls due. A trainer keeps only its algorithm's loop: it
+reports decisions and episodes, and calls `boundary` between updates at the points a resumed run can
+start from; the recorder asks its `Learner` for evaluations, update counts and checkpoint files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from raps.runs.checkpoints import write_checkpoint
+from raps.runs.metrics import MetricsLog, eval_usage_row, eval_usage_tag
+
+
+class Learner(Protocol):
+    """What the recorder needs from a trainer's algorithm."""
+
+    def evaluate(self) -> dict:
+        """Deterministic-policy episodes, summarized (`raps.agents.common.summarize`)."""
+
+    def updates(self) -> int:
+        """Gradient updates so far."""
+
+    def save_checkpoint(self, path: Path) -> dict:
+        """Write the algorithm's checkpoint files into `path`; return counters of its own (or {})."""
+
+    def save_policy(self, path: Path) -> None:
+        """Write the policy alone into the directory `path` (kept as the run's best)."""
+
+
+class ScalarSink(Protocol):
+    """Where TensorBoard scalars go: SB3's logger, or `TensorBoardScalars`."""
+
+    def record(self, key: str, value) -> None: ...
+
+    def dump(self, step: int) -> None: ...
+
+
+class TensorBoardScalars:
+    """A `ScalarSink` on torch's TensorBoard writer, for trainers without a logger of their own: the
+    latest value of each key, written at `dump`."""
+
+    def __init__(self, log_dir: Path):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(str(log_dir))
+        self.values: dict = {}
+
+    def record(self, key: str, value) -> None:
+        self.values[key] = value
+
+    def dump(self, step: int) -> None:
+        for key, value in self.values.items():
+            self.writer.add_scalar(key, value, step)
+        self.values = {}
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When a run evaluates, writes a metrics row and checkpoints. Each period is rounded up to whole
+    `unit`s of env steps and falls due at the boundary where the steps since the previous boundary
+    crossed a multiple of it."""
+
+    log_every: int
+    eval_every: int
+    checkpoint_every: int
+    unit: int
+
+    def due(self, period: int, step: int, since: int) -> bool:
+        every = max(self.unit, -(-period // self.unit) * self.unit)
+        return step // every > since // every
+
+
+class RunRecorder:
+    """Counts (env and low-level steps, primitive usage, episodes, wall-clock), metrics.csv rows with
+    TensorBoard scalars (steps/s included), progress output, the best evaluation's policy in
+    `<run>/best`, and checkpoints with the counters a resumed run starts from (`counters`: those of the
+    checkpoint it resumes, None for a new run)."""
+
+    def __init__(
+        self,
+        run: Path,
+        primitive_names: list[str],
+        schedule: Schedule,
+        learner: Learner,
+        scalars: ScalarSink,
+        *,
+        counters: dict | None = None,
+        keep_best: bool = False,
+        max_minutes: float | None = None,
+        progress: tuple[int, str] | None = None,
+    ):
+        self.run, self.schedule, self.learner, self.scalars = Path(run), schedule, learner, scalars
+        self.keep_best, self.max_minutes, self.progress = keep_best, max_minutes, progress
+        self.names = list(primitive_names)
+        self.metrics = MetricsLog(self.run / "metrics.csv", self.names)
+        self.metrics.start(keep_rows_upto=None if counters is None else counters["step"])
+        c = counters or {}
+        self.low_level_steps = c.get("low_level_steps", 0)
+        self.usage = Counter(c.get("usage", {}))
+        self.episodes = c.get("episodes", 0)
+        self.last_eval = c.get("last_eval", {"return_mean": "", "success": ""})
+        #: The best evaluation so far (success, then return), whose policy is in <run>/best. On resume the
+        #: saved one counts, even if it came after the checkpoint: it is the best policy this run had.
+        saved = self.run / "best" / "eval.json"
+        self.best = json.loads(saved.read_text()) if saved.exists() else c.get("best")
+        #: The last boundary handled (a resumed run's checkpoint was handled before it was saved).
+        self.done_step = c.get("step", -1)
+        self.window: list[tuple[float, bool]] = []  # (return, success) of episodes since the last row
+        self._wall_offset = c.get("wall_time", 0.0)
+        self._t0 = time.perf_counter()
+        self._bar = None
+
+    # ---- what the trainer reports ---------------------------------------------------------------------
+
+    def add_steps(self, low_level_steps: int, primitives: Iterable[str]) -> None:
+        """Decisions taken: their low-level steps and the primitive (or control mode) of each."""
+        self.low_level_steps += low_level_steps
+        self.usage.update(primitives)
+
+    def end_episode(self, episode_return: float, success: bool) -> None:
+        self.window.append((episode_return, success))
+        self.episodes += 1
+
+    def elapsed(self) -> float:
+        """Wall-clock seconds of the run, earlier attempts of a resumed run included."""
+        return self._wall_offset + time.perf_counter() - self._t0
+
+    def out_of_time(self) -> bool:
+        return self.max_minutes is not None and self.elapsed() > 60.0 * self.max_minutes
+
+    # ---- progress output ------------------------------------------------------------------------------
+
+    def start_progress(self, step: int) -> None:
+        if self.progress is not None:
+            from raps.progress import progress_bar
+
+            total, desc = self.progress
+            self._bar = progress_bar(total, step, desc)
+
+    def advance_progress(self, steps: int) -> None:
+        if self._bar is not None:
+            self._bar.update(steps)
+            if self.window:
+                self._bar.set_postfix(success=f"{np.mean([s for _, s in self.window[-20:]]):.2f}")
+
+    def close_progress(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    # ---- boundaries -----------------------------------------------------------------------------------
+
+    def boundary(self, step: int, since: int, final: bool = False) -> None:
+        """A point between updates a resumed run can start from, `since` the previous one: evaluate,
+        write a row, checkpoint as the schedule says (all three when `final`)."""
+        if step == 0 or step == self.done_step:
+            return
+        s = self.schedule
+        evaluated = final or s.due(s.eval_every, step, since)
+        if evaluated:
+            self.last_eval = self.learner.evaluate()
+            if self.keep_best:
+                self.keep_if_best(step)
+        if evaluated or s.due(s.log_every, step, since):
+            self.write_row(step, evaluated)
+        if final or s.due(s.checkpoint_every, step, since):
+            write_checkpoint(self.run, step, self.learner.save_checkpoint, self.counters(step))
+        self.done_step = step
+
+    def keep_if_best(self, step: int) -> None:
+        """Save the policy to <run>/best when this evaluation beats every earlier one (higher success;
+        at equal success, higher return): training can lose a policy it had found."""
+        ev = self.last_eval
+        score = (float(ev["success"]), float(ev["return_mean"]))
+        if self.best is not None and score <= (self.best["success"], self.best["return_mean"]):
+            return
+        self.best = {"step": step, "success": score[0], "return_mean": score[1], "wall_time": self.elapsed()}
+        # Written aside and swapped in whole: <run>/best never holds a policy with another's scores.
+        best, fresh, old = self.run / "best", self.run / "best.tmp", self.run / "best.old"
+        shutil.rmtree(fresh, ignore_errors=True)
+        fresh.mkdir()
+        self.learner.save_policy(fresh)
+        (fresh / "eval.json").write_text(json.dumps(self.best, indent=2))
+        if best.exists():
+            best.rename(old)
+        fresh.rename(best)
+        shutil.rmtree(old, ignore_errors=True)
+
+    def write_row(self, step: int, evaluated: bool) -> None:
+        returns = [r for r, _ in self.window]
+        successes = [s for _, s in self.window]
+        row = {
+            "env_steps": step,
+            "low_level_steps": self.low_level_steps,
+            "updates": int(self.learner.updates()),
+            "wall_time": round(self.elapsed(), 3),
+            "episodes": self.episodes,
+            "train_return": float(np.mean(returns)) if returns else "",
+            "train_success": float(np.mean(successes)) if successes else "",
+            "eval_return": self.last_eval["return_mean"] if evaluated else "",
+            "eval_success": self.last_eval["success"] if evaluated else "",
+        }
+        row.update({f"usage_{name}": self.usage.get(name, 0) for name in self.names})
+        if evaluated:
+            row.update(eval_usage_row(self.last_eval, self.names))
+        self.metrics.append(row)
+        for key in ("train_return", "train_success", "eval_return", "eval_success"):
+            if row[key] != "":
+                self.scalars.record(f"charts/{key}", row[key])
+        for key in self.metrics.eval_usage_columns if evaluated else ():
+            self.scalars.record(eval_usage_tag(key), row[key])
+        self.scalars.record("charts/low_level_steps", self.low_level_steps)
+        self.scalars.record("charts/steps_per_second", step / max(self.elapsed(), 1e-9))
+        self.scalars.dump(step)
+        self.window = []
+
+    def counters(self, step: int) -> dict:
+        """What a run resumed from this step's checkpoint starts with."""
+        return {
+            "step": step,
+            "low_level_steps": self.low_level_steps,
+            "usage": dict(self.usage),
+            "wall_time": self.elapsed(),
+            "last_eval": self.last_eval,
+            "episodes": self.episodes,
+            "best": self.best,
+        }
