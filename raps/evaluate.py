@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from raps.train import config_from_json, derive, latest_checkpoint
+from raps.runs import checkpoint_step, latest_checkpoint
+from raps.train import config_from_json, derive
 
 
 @dataclass
@@ -43,18 +44,7 @@ def evaluate_run(ec: EvalConfig) -> dict:
     if ec.checkpoint not in ("latest", "best"):
         raise ValueError(f"checkpoint={ec.checkpoint!r} is not allowed; choose 'latest' or 'best'")
     cfg = config_from_json(json.loads((run / "config.json").read_text()))
-    if ec.checkpoint == "best":
-        if cfg.algo == "dreamer":
-            raise ValueError("checkpoint='best' is kept for SAC and PPO runs; Dreamer runs have 'latest'")
-        if not ((run / "best" / "model.zip").exists() and (run / "best" / "eval.json").exists()):
-            raise ValueError(f"{run} has no best policy yet (it is saved at the first evaluation)")
-        best = json.loads((run / "best" / "eval.json").read_text())
-        ckpt, ckpt_name, ckpt_step = run / "best", f"best (step {best['step']})", int(best["step"])
-    else:
-        ckpt = latest_checkpoint(run)
-        if ckpt is None:
-            raise ValueError(f"{run} has no complete checkpoint yet")
-        ckpt_name, ckpt_step = ckpt.name, int(ckpt.name.split("_")[1])
+    ckpt, ckpt_name, ckpt_step = _policy_checkpoint(ec, run, cfg)
     if ec.seed is not None:  # the evaluation's task seed replaces the training's, placement included
         cfg = dataclasses.replace(cfg, seed=ec.seed, task_seed=None)
     cfg = dataclasses.replace(cfg, task=ec.task or cfg.task)
@@ -65,16 +55,9 @@ def evaluate_run(ec: EvalConfig) -> dict:
 
         stats = evaluate_checkpoint(cfg, derived, ckpt, ec.episodes, ec.video, run, env_kwargs)
     else:
-        from raps.agents.sb3_trainer import algo_class, evaluate, make_vec_env
+        from raps.agents.sb3.trainer import evaluate_checkpoint
 
-        venv = make_vec_env(cfg, derived, 1, cfg.seed, **env_kwargs)
-        model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device)
-        stats = evaluate(model, venv, ec.episodes)
-        venv.close()
-        if ec.video:
-            from raps.agents.sb3_trainer import write_video
-
-            write_video(model, cfg, derived, run, ckpt_step)
+        stats = evaluate_checkpoint(cfg, derived, ckpt, ec.episodes, ec.video, run, env_kwargs, ckpt_step)
     stats.update(
         {
             "run": str(run),
@@ -103,3 +86,18 @@ def evaluate_run(ec: EvalConfig) -> dict:
         + ", ".join(f"{k} {v}" for k, v in sorted(stats["usage"].items(), key=lambda kv: -kv[1]))
     )
     return stats
+
+
+def _policy_checkpoint(ec: EvalConfig, run: Path, cfg) -> tuple[Path, str, int]:
+    """The directory of the policy to evaluate, its name in the report and its env step."""
+    if ec.checkpoint == "best":
+        if cfg.algo == "dreamer":
+            raise ValueError("checkpoint='best' is kept for SAC and PPO runs; Dreamer runs have 'latest'")
+        if not ((run / "best" / "model.zip").exists() and (run / "best" / "eval.json").exists()):
+            raise ValueError(f"{run} has no best policy yet (it is saved at the first evaluation)")
+        best = json.loads((run / "best" / "eval.json").read_text())
+        return run / "best", f"best (step {best['step']})", int(best["step"])
+    ckpt = latest_checkpoint(run)
+    if ckpt is None:
+        raise ValueError(f"{run} has no complete checkpoint yet")
+    return ckpt, ckpt.name, checkpoint_step(ckpt)

@@ -5,7 +5,7 @@ import dataclasses
 import json
 
 import pytest
-from test_train import TASK, tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+from tiny_run import TASK, tiny
 
 from raps.cli import main
 from raps.train import TrainConfig, config_from_json, default_run_dir, derive, make_env, train, validate
@@ -23,6 +23,7 @@ def _config(run):
     return json.loads((run / "config.json").read_text())["config"]
 
 
+@pytest.mark.train_smoke
 def test_cli_flags_land_in_config_and_envs(tmp_path, capsys):
     run = tmp_path / "six"
     flags = ["--primitive-set", "grasp,lift,move_delta_ee_pose", "--dummy", "6dof", "--run-dir", str(run)]
@@ -30,7 +31,7 @@ def test_cli_flags_land_in_config_and_envs(tmp_path, capsys):
     saved = _config(run)
     assert saved["primitive_set"] == ["grasp", "lift", "move_delta_ee_pose"] and saved["dummy"] == "6dof"
     # 3 scores + grasp 1 + lift 1 + the 6-DOF dummy's 6 arguments.
-    from raps.agents.sb3_trainer import algo_class
+    from raps.agents.sb3.models import algo_class
 
     model = algo_class("sac").load(run / "checkpoints" / "step_10" / "model.zip", device="cpu")
     assert model.action_space.shape == (11,)
@@ -48,6 +49,7 @@ def test_cli_flags_land_in_config_and_envs(tmp_path, capsys):
     assert set(out["usage"]) <= {"grasp", "lift", "move_delta_ee_pose"} and sum(out["usage"].values()) == 5
 
 
+@pytest.mark.train_smoke
 def test_no_dummy_removes_it_from_the_set(tmp_path):
     cfg = tiny(
         tmp_path / "none", "sac", "primitives", total=10, primitive_set=("grasp,lift,move_delta_ee_pose",)
@@ -122,6 +124,7 @@ def test_suite_limits_are_named():
         validate(dataclasses.replace(lift, dummy="6dof"))
 
 
+@pytest.mark.train_smoke
 def test_old_configs_without_the_fields_still_load(tmp_path):
     run = train(tiny(tmp_path / "old", "sac", "primitives", total=10))
     data = json.loads((run / "config.json").read_text())
@@ -134,6 +137,7 @@ def test_old_configs_without_the_fields_still_load(tmp_path):
     assert json.loads((run / f"eval_{TASK}.json").read_text())["dummy"] == "3dof"
 
 
+@pytest.mark.train_smoke
 def test_old_configs_keep_the_behaviour_they_were_trained_with(tmp_path):
     """Fields whose new default changes a run (temperature lr, raw actor, Dreamer envs) load as the old
     run had them, so resuming it continues the same experiment."""

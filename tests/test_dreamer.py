@@ -9,12 +9,12 @@ import torch
 from torch.distributions import Categorical, Normal
 
 import raps
+from raps.agents.config import Derived
 from raps.agents.dreamer import trainer
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig, primitive_batch
 from raps.agents.dreamer.networks import ContinuousActor, HybridActor, TruncatedNormal
 from raps.agents.dreamer.trainer import EpisodeReplay, run_episode
 from raps.bench import dreamer_throughput
-from raps.train import Derived
 
 
 def toy_actor():
@@ -264,9 +264,10 @@ def test_tiny_raw_action_train_step(dist):
     assert action.shape == (2, 3) and np.abs(action).max() <= 1
 
 
+@pytest.mark.train_smoke
 def test_raw_action_resume_equals_uninterrupted(tmp_path):
     """The truncated-normal actor draws from torch's default generator, which checkpoints restore."""
-    from test_train import rows, tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+    from tiny_run import rows, tiny, without_wall_clock
 
     from raps.train import train
 
@@ -275,11 +276,10 @@ def test_raw_action_resume_equals_uninterrupted(tmp_path):
     part = train(tiny(tmp_path / "part", "dreamer", "raw", total=40, resume=True))
     saved = json.loads((full / "config.json").read_text())["config"]["dreamer"]
     assert saved["raw_actor_dist"] == "trunc_normal"
-
-    def strip(rs):
-        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rs]
-
-    assert strip(rows(full)) == strip(rows(part)) and int(rows(full)[-1]["updates"]) > 0
+    assert (
+        without_wall_clock(rows(full)) == without_wall_clock(rows(part))
+        and int(rows(full)[-1]["updates"]) > 0
+    )
     a = torch.load(full / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
     b = torch.load(part / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

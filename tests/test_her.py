@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import raps
-from raps.agents.her import GoalObservation
+from raps.agents.sb3.her import GoalObservation
 from raps.train import TrainConfig, train
 
 HER_TASK = "metaworld-sweep-into"
@@ -79,12 +79,13 @@ def test_goal_observation_needs_a_goal_task():
 
 
 def her_config(run_dir, total, **kw) -> TrainConfig:
-    from test_train import tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+    from tiny_run import tiny
 
     base = tiny(run_dir, "sac", kw.pop("control", "primitives"), total=total, task=HER_TASK, horizon=5, **kw)
     return dataclasses.replace(base, sac=dataclasses.replace(base.sac, her=True))
 
 
+@pytest.mark.train_smoke
 @pytest.mark.parametrize("control", ["primitives", "raw"])
 def test_her_trains_and_resumes_exactly(tmp_path, control):
     full = train(her_config(tmp_path / "full", 80, control=control))

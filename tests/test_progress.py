@@ -4,7 +4,7 @@ import dataclasses
 import io
 
 import pytest
-from test_train import tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+from tiny_run import tiny
 
 from raps.progress import LineProgress
 from raps.train import train
@@ -39,6 +39,7 @@ def test_line_progress_rejects_bad_settings(bad):
         LineProgress(**bad)
 
 
+@pytest.mark.train_smoke
 @pytest.mark.parametrize("algo", ["sac", "dreamer"])
 def test_training_log_is_lines_not_a_redrawn_bar(tmp_path, capfd, algo):
     cfg = dataclasses.replace(tiny(tmp_path / algo, algo, "primitives", total=40), progress=True)

@@ -6,7 +6,9 @@ import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from raps.agents.sb3 import PrimitiveSAC, SACConfig, make_sac
+from raps.agents.sb3.config import SACConfig
+from raps.agents.sb3.models import make_sac
+from raps.agents.sb3.sac import PrimitiveSAC
 
 ACTION_DIM = 25  # Meta-World's flat primitive action
 
@@ -165,7 +167,7 @@ def test_bad_temperature_learning_rate(bad):
 
 
 def test_replay_capacity_defaults_fit_pixels_in_memory():
-    from raps.agents.sb3 import replay_capacity
+    from raps.agents.sb3.config import replay_capacity
 
     assert replay_capacity(SACConfig(), "state") == 1_000_000
     assert replay_capacity(SACConfig(), "pixels") == 100_000  # RAD/CURL's; 1M frames would need ~98 GB
@@ -189,3 +191,34 @@ def test_bad_sac_rates_and_sizes_fail_before_a_run_directory(tmp_path, sac, matc
     with pytest.raises(ValueError, match=match):
         validate(cfg)
     assert not (tmp_path / "run").exists()
+
+
+def test_sac_options_are_saved_with_the_model_and_a_load_can_override_them(tmp_path):
+    """Primitive exploration, self-imitation and the action layout are constructor options: SB3 saves and
+    restores them; a resumed run passes its config's values to `load` (older checkpoints lacked them)."""
+    from raps.agents.sb3.models import sac_options
+
+    cfg = SACConfig(
+        batch_size=8,
+        buffer_size=64,
+        learning_starts=0,
+        net_arch=(8,),
+        primitive_explore=0.3,
+        self_imitation=0.5,
+    )
+    layout = {"n_primitives": 10, "arg_slices": (slice(10, 11), slice(11, 25))}
+    env = DummyVecEnv([FrameStackLikeEnv])
+    model = make_sac(cfg, env, "pixels", gamma=0.8, seed=0, device="cpu", **layout)
+    options = sac_options(cfg, **layout)
+    assert options == {
+        "primitive_explore": 0.3,
+        "self_imitation": 0.5,
+        "self_imitation_filter": False,
+        **layout,
+    }
+    assert {name: getattr(model, name) for name in options} == options
+    model.save(tmp_path / "model.zip")
+    loaded = PrimitiveSAC.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert {name: getattr(loaded, name) for name in options} == options
+    overridden = PrimitiveSAC.load(tmp_path / "model.zip", env=env, device="cpu", primitive_explore=0.0)
+    assert overridden.primitive_explore == 0.0 and overridden.self_imitation == 0.5

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from test_train import rows, tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+from tiny_run import rows, tiny, without_wall_clock
 
-from raps.agents.sb3 import SuccessStore
+from raps.agents.sb3.success_store import SuccessStore
 from raps.train import train
 
 
@@ -53,21 +53,17 @@ def _model(tmp_path, **sac):
     """A tiny SAC over primitives as the trainer sets it up, without training."""
     from stable_baselines3.common.logger import configure
 
-    from raps.agents.sb3 import make_sac
-    from raps.agents.sb3_trainer import _base_env, make_vec_env
+    from raps.agents.sb3.models import make_sac
+    from raps.agents.sb3.trainer import action_layout, make_vec_env
     from raps.train import derive
 
     cfg = tiny(tmp_path / "m", "sac", "primitives")
     cfg = dataclasses.replace(cfg, sac=dataclasses.replace(cfg.sac, **sac))
     derived = derive(cfg)
     venv = make_vec_env(cfg, derived, 1, cfg.seed, training=True)
-    model = make_sac(cfg.sac, venv, "state", derived.gamma, cfg.seed, "cpu")
-    codec = _base_env(venv).codec
-    model.n_primitives, model.arg_slices = codec.num_primitives, tuple(codec.arg_slices)
-    model.self_imitation = cfg.sac.self_imitation
-    model.self_imitation_filter = cfg.sac.self_imitation_filter
+    model = make_sac(cfg.sac, venv, "state", derived.gamma, cfg.seed, "cpu", **action_layout(venv))
     model.set_logger(configure(None, []))
-    return model, venv, codec
+    return model, venv, venv.envs[0].unwrapped.codec
 
 
 def test_relevant_dims_are_the_scores_and_the_chosen_primitives_args(tmp_path):
@@ -162,17 +158,14 @@ def _cfg(path, total, **kw):
     return dataclasses.replace(base, seed=1, sac=dataclasses.replace(base.sac, self_imitation=1.0))
 
 
+@pytest.mark.train_smoke
 def test_self_imitation_trains_and_resumes_exactly(tmp_path):
-    from raps.agents.sb3 import PrimitiveSAC
+    from raps.agents.sb3.sac import PrimitiveSAC
 
     full = train(_cfg(tmp_path / "full", 80))
     train(_cfg(tmp_path / "part", 40))
     part = train(_cfg(tmp_path / "part", 80, resume=True))
-
-    def strip(rs):
-        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rs]
-
-    assert strip(rows(full)) == strip(rows(part))
+    assert without_wall_clock(rows(full)) == without_wall_clock(rows(part))
     a = PrimitiveSAC.load(full / "checkpoints" / "step_80" / "model.zip", device="cpu")
     b = PrimitiveSAC.load(part / "checkpoints" / "step_80" / "model.zip", device="cpu")
     # The store holds the successful training episodes, and was saved and restored with the model
@@ -189,8 +182,9 @@ def test_self_imitation_trains_and_resumes_exactly(tmp_path):
     assert not torch.equal(a.actor.mu.weight, c.actor.mu.weight)
 
 
+@pytest.mark.train_smoke
 def test_demonstrations_enter_the_success_store(tmp_path):
-    from raps.agents.sb3 import PrimitiveSAC
+    from raps.agents.sb3.sac import PrimitiveSAC
 
     cfg = _cfg(tmp_path / "d", 20)
     run = train(dataclasses.replace(cfg, sac=dataclasses.replace(cfg.sac, demos=2)))
@@ -225,6 +219,7 @@ def test_self_imitation_is_sac_from_state(tmp_path, algo, obs):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.train_smoke
 def test_resume_refuses_a_store_that_did_not_load(tmp_path):
     import json
 

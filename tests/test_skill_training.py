@@ -5,8 +5,8 @@ import csv
 
 import pytest
 
-from raps.agents.dreamer.agent import DreamerConfig
-from raps.agents.sb3 import PPOConfig, SACConfig
+from raps.agents.dreamer.config import DreamerConfig
+from raps.agents.sb3.config import PPOConfig, SACConfig
 from raps.train import TrainConfig, derive, train, validate
 
 
@@ -35,6 +35,7 @@ def _tiny(run_dir, algo, control):
 
 
 # Dreamer over either control is its raw-action actor on a Box; one of them keeps the test short.
+@pytest.mark.train_smoke
 @pytest.mark.parametrize(
     "algo, control", [("sac", "vices"), ("ppo", "vices"), ("sac", "dmp"), ("ppo", "dmp"), ("dreamer", "dmp")]
 )

@@ -5,7 +5,7 @@ import csv
 
 import numpy as np
 import pytest
-from test_train import rows, tiny  # the shared tiny training config (pytest puts tests/ on sys.path)
+from tiny_run import rows, tiny
 
 from raps.cli import main
 from raps.train import train
@@ -32,6 +32,7 @@ def tensorboard_tags(run) -> set[str]:
     return tags
 
 
+@pytest.mark.train_smoke
 @pytest.mark.parametrize("algo", ["sac", "ppo", "dreamer"])
 def test_eval_usage_is_logged_at_every_evaluation(tmp_path, algo):
     run = usage_run(tmp_path, algo)
@@ -53,8 +54,11 @@ def test_eval_usage_is_logged_at_every_evaluation(tmp_path, algo):
     assert sum(int(last[f"usage_{n}"]) for n in names) == int(last["env_steps"])
     tags = tensorboard_tags(run)
     assert "eval_usage/unique_primitives" in tags and {f"eval_usage/{n}" for n in names} <= tags
+    # Every trainer's rows go through the one run recorder: the same chart scalars, steps/s included.
+    assert {"charts/steps_per_second", "charts/low_level_steps", "charts/eval_success"} <= tags
 
 
+@pytest.mark.train_smoke
 def test_plot_usage_writes_both_figures(tmp_path, capsys):
     runs = [usage_run(tmp_path, "sac", f"s{seed}", seed=seed) for seed in (0, 1)]
     out = tmp_path / "plots" / "curves.png"

@@ -1,11 +1,16 @@
-"""Pieces both trainers share: evaluation summaries, their metrics.csv columns and eval videos."""
+"""Pieces both trainers share: the config's envs (with exploring starts), the run recorder they are
+given, evaluation summaries and eval videos."""
 
 from __future__ import annotations
 
 from collections import Counter
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+
+from raps.agents.config import DUMMIES, Derived, TrainConfig, primitive_names
+from raps.runs import RunRecorder, Schedule
 
 
 def video_env_kwargs(control: str) -> dict:
@@ -31,19 +36,6 @@ def summarize(episodes: list[tuple[float, bool, list[str]]]) -> dict:
     }
 
 
-def eval_usage_row(stats: dict, names: list[str]) -> dict:
-    """metrics.csv columns of one evaluation's primitive usage (`summarize` output): the mean number of
-    unique primitives per episode and each primitive's calls summed over the evaluation's episodes."""
-    row = {"eval_unique_primitives": stats["unique_per_episode"]}
-    row.update({f"eval_usage_{name}": int(stats["usage"].get(name, 0)) for name in names})
-    return row
-
-
-def eval_usage_tag(column: str) -> str:
-    """TensorBoard tag of an eval usage column: eval_usage/<name>, eval_usage/unique_primitives."""
-    return "eval_usage/" + column.removeprefix("eval_usage_").removeprefix("eval_")
-
-
 def save_video(frames: list, run: Path, step: int, success: float) -> Path:
     import imageio.v2 as imageio
 
@@ -52,3 +44,82 @@ def save_video(frames: list, run: Path, step: int, success: float) -> Path:
     imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
     print(f"eval video: {path} (success {success:.0f})")
     return path
+
+
+def primitive_kwargs(cfg: TrainConfig) -> dict:
+    """The `raps.make` options of the config's primitive ablations (none over raw control)."""
+    if cfg.control != "primitives":
+        return {}
+    return {"primitive_set": primitive_names(cfg), "dummy": DUMMIES[cfg.dummy]}
+
+
+def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
+    """The training/eval environment a config describes (`env_kwargs` may override the robot)."""
+    import raps
+
+    env_kwargs = {"robot": cfg.robot, **primitive_kwargs(cfg), **env_kwargs}
+    return raps.make(
+        cfg.task,
+        control=cfg.control,
+        obs=cfg.obs,
+        reward=cfg.reward,
+        image_size=derived.image_size,
+        horizon=cfg.horizon,
+        seed=seed if cfg.task_seed is None else cfg.task_seed,
+        **env_kwargs,
+    )
+
+
+class RandomStart(gym.Wrapper):
+    """Exploring starts for a training env: a reset first moves the hand by a uniform random offset of up
+    to `radius` m per axis (reset option start_offset), with probability `fraction` (else it is the
+    task's own reset), drawn from this wrapper's own generator (saved with the run's checkpoints). A reset
+    that names its own start_offset keeps it."""
+
+    def __init__(self, env, radius: float, seed, fraction: float = 1.0):
+        super().__init__(env)
+        self.radius, self.fraction = float(radius), float(fraction)
+        self.rng = np.random.default_rng(seed)
+        #: The generator's state before the latest reset's draw: what a checkpoint saves, because
+        #: checkpoints fall on episode boundaries, after the VecEnv's automatic reset, and the resumed
+        #: run resets once more and must draw that episode's offset again.
+        self.state_before_reset = self.rng.bit_generator.state
+
+    def reset(self, *, seed=None, options=None):
+        self.state_before_reset = self.rng.bit_generator.state
+        options = dict(options or {})
+        # The offset is drawn whether or not this reset moves (and the coin only when fraction < 1, so
+        # runs with every start moved keep their stream).
+        moved = self.fraction >= 1.0 or self.rng.random() < self.fraction
+        offset = self.rng.uniform(-self.radius, self.radius, 3)
+        if "start_offset" not in options and moved:
+            options["start_offset"] = offset
+        return self.env.reset(seed=seed, options=options)
+
+
+def make_recorder(
+    cfg: TrainConfig,
+    run: Path,
+    usage_names: list[str],
+    learner,
+    scalars,
+    counters: dict | None,
+    *,
+    unit: int,
+    keep_best: bool,
+) -> RunRecorder:
+    """The run recorder a trainer is given: the config's schedule (periods in whole `unit`s of env
+    steps), progress output and wall-clock budget; `usage_names` are the primitives counted (raw
+    control: the control mode)."""
+    schedule = Schedule(cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit)
+    return RunRecorder(
+        run,
+        usage_names,
+        schedule,
+        learner,
+        scalars,
+        counters=counters,
+        keep_best=keep_best,
+        max_minutes=cfg.max_minutes,
+        progress=(cfg.total_steps, f"{cfg.algo} {cfg.task}") if cfg.progress else None,
+    )

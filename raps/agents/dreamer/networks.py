@@ -13,6 +13,8 @@ import torch.nn.functional as F
 from torch import nn
 from torch.distributions import Normal
 
+from raps.agents.dreamer.config import RAW_ACTOR_DISTS
+
 
 def mlp(inp: int, out: int, hidden: int, layers: int, act=nn.ELU) -> nn.Sequential:
     mods: list[nn.Module] = []
@@ -343,9 +345,6 @@ class TruncatedNormal:
     @property
     def mode(self) -> torch.Tensor:
         return self.loc.clamp(self.low, self.high)
-
-
-RAW_ACTOR_DISTS = ("trunc_normal", "tanh_normal")
 
 
 class ContinuousActor(nn.Module):

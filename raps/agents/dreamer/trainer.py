@@ -1,20 +1,19 @@
 """Dreamer's training loop: episode replay, random prefill, collection with exploration, updates,
-metrics, exact checkpoints (model, optimizers, replay, every generator) and evaluation."""
+exact checkpoints (model, optimizers, replay, every generator) and evaluation. The run's bookkeeping
+(metrics, TensorBoard, progress, counters, when to evaluate and checkpoint) is the `RunRecorder`'s."""
 
 from __future__ import annotations
 
-import json
 import pickle
-import time
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from raps.agents.common import eval_usage_row, eval_usage_tag, save_video, summarize, video_env_kwargs
+from raps.agents.common import make_env, make_recorder, save_video, summarize, video_env_kwargs
+from raps.agents.config import Derived, TrainConfig
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
-from raps.train import Derived, MetricsLog, TrainConfig, latest_checkpoint, make_env
+from raps.runs import TensorBoardScalars, checkpoint_step, latest_checkpoint, read_counters
 
 
 class EpisodeReplay:
@@ -128,37 +127,66 @@ def evaluate(agent: Dreamer, env, episodes: int) -> dict:
     return summarize(results)
 
 
+class DreamerLearner:
+    """The recorder's view of Dreamer: evaluation on `eval_env`, updates, and checkpoint files (model and
+    optimizers, replay, the prefill generator and torch's)."""
+
+    def __init__(
+        self, agent: Dreamer, replay: EpisodeReplay, rng: np.random.Generator, eval_env, episodes: int
+    ):
+        self.agent, self.replay, self.rng = agent, replay, rng
+        self.eval_env, self.episodes = eval_env, episodes
+
+    def evaluate(self) -> dict:
+        return evaluate(self.agent, self.eval_env, self.episodes)
+
+    def updates(self) -> int:
+        return self.agent.updates
+
+    def save_policy(self, path: Path) -> None:
+        raise NotImplementedError("Dreamer runs keep no best policy (raps eval --checkpoint latest)")
+
+    def save_checkpoint(self, path: Path) -> dict:
+        torch.save(
+            {
+                "params": self.agent.state_dict(),
+                "optim": self.agent.optim_state(),
+                "prefill_rng": self.rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+            },
+            path / "agent.pt",
+        )
+        with open(path / "replay.pkl", "wb") as f:
+            pickle.dump(self.replay, f)
+        return {}
+
+
 def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerConfig | None = None) -> None:
+    """Collect one episode per env (random actions during the prefill), train on replayed batches, and
+    hand each collection round's end to the recorder, until the run's steps or time are used up."""
     dcfg = dcfg or cfg.dreamer
     torch.manual_seed(cfg.seed)
     envs = [make_env(cfg, derived, cfg.seed) for _ in range(derived.n_envs)]
-    env = envs[0]
     eval_env = make_env(cfg, derived, cfg.seed)
-    agent = build_agent(cfg, derived, env, dcfg)
-    # Raw control: one usage column named after the control mode (info["primitive"] says it).
-    names = [p.name for p in env.unwrapped.primitives] or [cfg.control]
-    metrics = MetricsLog(run / "metrics.csv", names)
+    agent = build_agent(cfg, derived, envs[0], dcfg)
     replay = EpisodeReplay(cfg.seed)
     rng = np.random.default_rng(cfg.seed + 1)  # prefill actions
-    counters = {"step": 0, "low_level_steps": 0, "usage": {}, "wall_time": 0.0, "episodes": 0}
     ckpt = latest_checkpoint(run) if cfg.resume else None
+    counters = None
     if ckpt is not None:
-        replay, counters = _restore(ckpt, agent, rng)
+        replay, counters = _restore(ckpt, agent, rng), read_counters(ckpt)
         print(f"resuming {run} from {ckpt.name}")
-    metrics.start(keep_rows_upto=counters["step"] if ckpt is not None else None)
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(run / "tb"))
+    # Raw control: one usage column named after the control mode (info["primitive"] says it).
+    names = [p.name for p in envs[0].unwrapped.primitives] or [cfg.control]
+    scalars = TensorBoardScalars(run / "tb")
+    learner = DreamerLearner(agent, replay, rng, eval_env, cfg.eval_episodes)
+    # Periods are rounded to whole episodes (a collection round is one episode in each env).
+    recorder = make_recorder(
+        cfg, run, names, learner, scalars, counters, unit=derived.horizon, keep_best=False
+    )
     batch, length = batch_shape(dcfg, derived, agent.hybrid)
-    step, low, usage = counters["step"], counters["low_level_steps"], Counter(counters["usage"])
-    episodes, t0, offset = counters["episodes"], time.perf_counter(), counters["wall_time"]
-    window, last_train = [], {}
-    bar = _progress_bar(cfg, step)
-    h = derived.horizon
-
-    def out_of_time() -> bool:
-        return cfg.max_minutes is not None and offset + time.perf_counter() - t0 > 60.0 * cfg.max_minutes
-
+    step = counters["step"] if counters is not None else 0
+    recorder.start_progress(step)
     last = step >= cfg.total_steps
     while not last:
         explore_agent = None if step < dcfg.prefill else agent
@@ -166,87 +194,25 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
         for ep, st in run_episodes(envs, explore_agent, rng, explore=True):
             replay.add(ep)
             step += len(ep["reward"]) - 1
-            low += st["low_level_steps"]
-            usage.update(st["usage"])
-            episodes += 1
-            window.append((st["return"], st["success"]))
-        n = step - prev_step
+            recorder.add_steps(st["low_level_steps"], st["usage"])
+            recorder.end_episode(st["return"], st["success"])
         if step >= dcfg.prefill:
             every = dcfg.train_every or (1 if agent.hybrid else 5)
             for _ in range((step // every - prev_step // every) * dcfg.train_steps):
-                last_train = agent.train_step(_to_torch(replay.sample(batch, length), derived.device))
-        if bar is not None:
-            bar.update(n)
-            bar.set_postfix(success=f"{np.mean([s for _, s in window[-20:]]):.2f}")
-        last = step >= cfg.total_steps or out_of_time()
-        evaluated = _crossed(cfg.eval_every, h, prev_step, step) or last
-        if evaluated or _crossed(cfg.log_every, h, prev_step, step):
-            ev = evaluate(agent, eval_env, cfg.eval_episodes) if evaluated else None
-            wall = offset + time.perf_counter() - t0
-            row = {
-                "env_steps": step,
-                "low_level_steps": low,
-                "updates": agent.updates,
-                "wall_time": round(wall, 3),
-                "episodes": episodes,
-                "train_return": float(np.mean([r for r, _ in window])),
-                "train_success": float(np.mean([s for _, s in window])),
-                "eval_return": ev["return_mean"] if ev else "",
-                "eval_success": ev["success"] if ev else "",
-            }
-            row.update({f"usage_{k}": usage.get(k, 0) for k in names})
-            row.update(eval_usage_row(ev, names) if ev else {})
-            metrics.append(row)
-            _tensorboard(writer, row, last_train, step)
-            window = []
-        if _crossed(cfg.checkpoint_every, h, prev_step, step) or last:
-            _checkpoint(
-                run,
-                step,
-                agent,
-                replay,
-                rng,
-                {
-                    "step": step,
-                    "low_level_steps": low,
-                    "usage": dict(usage),
-                    "episodes": episodes,
-                    "wall_time": offset + time.perf_counter() - t0,
-                },
-            )
-    if bar is not None:
-        bar.close()
-    writer.close()
+                batch_data = _to_torch(replay.sample(batch, length), derived.device)
+                for key, value in agent.train_step(batch_data).items():
+                    scalars.record(key, value)  # the latest update's losses, written with the next row
+        recorder.advance_progress(step - prev_step)
+        last = step >= cfg.total_steps or recorder.out_of_time()
+        recorder.boundary(step, since=prev_step, final=last)
+    recorder.close_progress()
+    scalars.close()
     if cfg.video:
         write_video(agent, cfg, derived, run, step)
 
 
-def _crossed(period: int, horizon: int, before: int, after: int) -> bool:
-    """Whether a collection round took the step count past a multiple of `period` (in whole episodes)."""
-    every = max(horizon, -(-period // horizon) * horizon)
-    return after // every > before // every
-
-
-def _progress_bar(cfg: TrainConfig, step: int):
-    if not cfg.progress:
-        return None
-    from raps.progress import progress_bar
-
-    return progress_bar(cfg.total_steps, step, f"dreamer {cfg.task}")
-
-
-def _tensorboard(writer, row: dict, train_metrics: dict, step: int) -> None:
-    for k in ("train_return", "train_success", "eval_return", "eval_success"):
-        if row[k] != "":
-            writer.add_scalar(f"charts/{k}", row[k], step)
-    for k, v in row.items():
-        if k.startswith("eval_usage_") or k == "eval_unique_primitives":
-            writer.add_scalar(eval_usage_tag(k), v, step)
-    for k, v in train_metrics.items():
-        writer.add_scalar(k, v, step)
-
-
-def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> tuple[EpisodeReplay, dict]:
+def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeReplay:
+    """Load a checkpoint's model, optimizers and generators into `agent` and `rng`; returns its replay."""
     state = torch.load(ckpt / "agent.pt", weights_only=False)
     agent.load_state_dict(state["params"])
     agent.load_optim_state(state["optim"])
@@ -254,24 +220,7 @@ def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> tuple[Epis
         replay = pickle.load(f)
     rng.bit_generator.state = state["prefill_rng"]
     torch.set_rng_state(state["torch_rng"])
-    return replay, json.loads((ckpt / "counters.json").read_text())
-
-
-def _checkpoint(run: Path, step: int, agent: Dreamer, replay: EpisodeReplay, rng, counters: dict) -> None:
-    path = run / "checkpoints" / f"step_{step}"
-    path.mkdir(parents=True, exist_ok=True)
-    torch.save(
-        {
-            "params": agent.state_dict(),
-            "optim": agent.optim_state(),
-            "prefill_rng": rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-        },
-        path / "agent.pt",
-    )
-    with open(path / "replay.pkl", "wb") as f:
-        pickle.dump(replay, f)
-    (path / "counters.json").write_text(json.dumps(counters))
+    return replay
 
 
 def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
@@ -289,5 +238,5 @@ def evaluate_checkpoint(
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
     stats = evaluate(agent, env, episodes)
     if video:
-        write_video(agent, cfg, derived, run, int(ckpt.name.split("_")[1]))
+        write_video(agent, cfg, derived, run, checkpoint_step(ckpt))
     return stats

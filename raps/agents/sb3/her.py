@@ -11,9 +11,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-#: SB3's goal-relabeling strategies.
-GOAL_STRATEGIES = ("future", "final", "episode")
-
 
 class GoalObservation(gym.Wrapper):
     """A state-observation RapsEnv as a goal-conditioned env: observation = the state without the goal,

@@ -1,0 +1,107 @@
+"""What one training run is: `TrainConfig` (the task, its envs, the run's length and logging, and each
+algorithm's config) and `Derived`, the values that follow from it. Torch-free, so that configs load
+and validate without the learners (`raps.train.validate` checks a config; `raps.train.train` runs it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from raps.agents.dreamer.config import DreamerConfig
+from raps.agents.sb3.config import PPOConfig, SACConfig
+
+ALGOS = ("dreamer", "sac", "ppo")
+CONTROLS = ("primitives", "raw", "joint_velocity", "vices", "dmp")
+OBSERVATIONS = ("pixels", "state")
+#: TrainConfig.dummy -> raps.make's `dummy`.
+DUMMIES = {"3dof": "3dof", "6dof": "6dof", "none": None}
+
+
+@dataclass
+class TrainConfig:
+    """Train an agent over primitives (or raw actions) on one task."""
+
+    task: str = "metaworld-drawer-close"
+    """Task id, see `raps tasks`."""
+    robot: str | None = None
+    """robosuite tasks: the arm (default Panda); other suites take None."""
+    algo: Literal["dreamer", "sac", "ppo"] = "sac"
+    control: Literal["primitives", "raw", "joint_velocity", "vices", "dmp"] = "primitives"
+    """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only); vices, dmp: the
+    paper's skill baselines (variable impedance control, NDP-style DMPs), plain Box actions like raw."""
+    obs: Literal["pixels", "state"] = "state"
+    reward: Literal["sparse", "dense", "progress"] = "sparse"
+    """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite);
+    progress: success plus potential-based shaping on hand-object and object-goal distance (Meta-World
+    sweep-into, hand-insert)."""
+    start_noise: float = 0.0
+    """Exploring starts (SAC/PPO, beyond the paper): every training episode starts with the hand moved by
+    a uniform random offset of up to this many m per axis (reset option start_offset); evaluation
+    episodes start from the task's own reset. 0: off."""
+    start_fraction: float = 1.0
+    """With start_noise: the share of training episodes that start moved; the others start from the
+    task's own reset, the state evaluation starts from (1: every episode moved)."""
+    total_steps: int = 20_000
+    """Environment steps (decisions: primitives or raw actions) summed over parallel envs."""
+    seed: int = 0
+    task_seed: int | None = None
+    """Seed the environments are built with: for fixed-goal tasks (Meta-World) it picks the object and
+    goal placement. None: the run's `seed`, so each seed is its own placement. Give one value to train
+    several seeds on one placement, as the paper did (the original code builds every Meta-World task
+    with seed 42)."""
+    run_dir: Path | None = None
+    """Default: runs/<task>-<algo>-<control>-<obs>-s<seed>[-t<task_seed>]."""
+    resume: bool = False
+    force: bool = False
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    horizon: int | None = None
+    """Episode length; None = the suite's default for the control mode."""
+    image_size: int | None = None
+    """Pixel size; None = 64 (SAC, Dreamer) or 84 (PPO), as in the paper."""
+    frame_stack: int = 4
+    """Stacked frames for SAC/PPO from pixels (state observations are not stacked)."""
+    log_every: int = 500
+    """Steps between metrics.csv rows (rounded up to whole episodes)."""
+    eval_every: int = 2_000
+    eval_episodes: int = 5
+    checkpoint_every: int = 5_000
+    video: bool = True
+    """Write an eval video (mp4) at the end of training."""
+    max_minutes: float | None = None
+    """Stop at the first episode boundary after this much wall-clock (benchmarks with equal budgets)."""
+    dummy: Literal["3dof", "6dof", "none"] = "3dof"
+    """The dummy primitive move_delta_ee_pose (appendix Figs 14, 15): 3dof (position deltas, the paper's
+    default), 6dof (adds roll-pitch-yaw), none (removed from the primitive set). Primitives only."""
+    primitive_set: tuple[str, ...] | None = None
+    """Primitive names to use instead of the suite's set, comma-separated (--primitive-set
+    grasp,lift,move_delta_ee_pose); kept in the library's canonical order. None: the suite's set.
+    Primitives only; --dummy none removes move_delta_ee_pose from it."""
+    progress: bool = True
+    sac: SACConfig = field(default_factory=SACConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    dreamer: DreamerConfig = field(default_factory=DreamerConfig)
+
+
+def primitive_names(cfg: TrainConfig) -> tuple[str, ...] | None:
+    """`cfg.primitive_set` as a tuple of names: commas split (the CLI passes `a,b,c` as one string)."""
+    value = cfg.primitive_set
+    if value is None:
+        return None
+    if isinstance(value, str):
+        value = (value,)
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ValueError(f"primitive_set must be primitive names (a,b,c) or None, got {value!r}")
+    return tuple(name.strip() for v in value for name in v.split(",") if name.strip())
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Values that follow from the config (kept apart from it, written beside it)."""
+
+    horizon: int
+    gamma: float
+    image_size: int
+    n_envs: int
+    quantum: int
+    device: str

@@ -1,0 +1,260 @@
+"""SAC and PPO's training loop glue: vector envs, evaluation, checkpoints and videos. The run's
+bookkeeping (metrics, TensorBoard, progress, counters, when to evaluate and checkpoint) is the
+`RunRecorder`'s; SB3's `learn` runs the algorithm."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
+
+from raps.agents.common import (
+    RandomStart,
+    make_env,
+    make_recorder,
+    save_video,
+    summarize,
+    video_env_kwargs,
+)
+from raps.agents.config import Derived, TrainConfig
+from raps.agents.sb3.models import algo_class, make_ppo, make_sac, sac_options
+from raps.runs import RunRecorder, latest_checkpoint, read_counters, rng_state, set_rng_state
+
+
+def make_vec_env(
+    cfg: TrainConfig, derived: Derived, n_envs: int, seed: int, training: bool = False, **env_kwargs
+):
+    """DummyVecEnv of `n_envs` RapsEnvs (+ frame stack for pixels). On 2 cores a subprocess per env
+    costs more than it saves; the sim step itself releases nothing to overlap. Training envs get the
+    config's exploring starts (`start_noise`), each from its own generator."""
+
+    def build(i: int):
+        env = make_env(cfg, derived, seed, **env_kwargs)
+        if cfg.algo == "sac" and cfg.sac.her:
+            from raps.agents.sb3.her import GoalObservation
+
+            env = GoalObservation(env)
+        if training and cfg.start_noise:
+            return RandomStart(env, cfg.start_noise, [seed, 11, i], cfg.start_fraction)
+        return env
+
+    venv = DummyVecEnv([lambda i=i: build(i) for i in range(n_envs)])
+    if cfg.obs == "pixels" and cfg.frame_stack > 1:
+        venv = VecFrameStack(venv, cfg.frame_stack)
+    return venv
+
+
+def action_layout(venv) -> dict:
+    """The flat action's layout for PrimitiveSAC: `n_primitives` scores, then each primitive's
+    `arg_slices` (raw control: none)."""
+    codec = venv.get_attr("codec", [0])[0]
+    if codec is None:
+        return {"n_primitives": 0, "arg_slices": ()}
+    return {"n_primitives": codec.num_primitives, "arg_slices": tuple(codec.arg_slices)}
+
+
+def usage_names(venv, control: str) -> list[str]:
+    """The primitives the metrics count; raw control: one column named after the control mode."""
+    return [p.name for p in venv.get_attr("primitives", [0])[0]] or [control]
+
+
+def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
+    """Deterministic-policy episodes on `venv` (one env). Returns return/success stats and usage."""
+    results = []
+    for _ in range(episodes):
+        obs = venv.reset()
+        done, ret, success, used = False, 0.0, False, []
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, dones, infos = venv.step(action)
+            ret += float(reward[0])
+            success = success or bool(infos[0]["success"])
+            used.append(infos[0]["primitive"])
+            done = bool(dones[0])
+            if frames is not None:
+                frames += venv.env_method("render", indices=0)[0]
+        results.append((ret, success, used))
+    return summarize(results)
+
+
+def _start_wrappers(venv) -> list[RandomStart]:
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    return [e for e in venv.envs if isinstance(e, RandomStart)]
+
+
+class SB3Learner:
+    """The recorder's view of an SB3 model: evaluation on `eval_venv`, updates, checkpoint files (model,
+    replay buffer, every generator it draws from) and the policy alone for <run>/best."""
+
+    def __init__(self, model, eval_venv, episodes: int):
+        self.model, self.eval_venv, self.episodes = model, eval_venv, episodes
+
+    def evaluate(self) -> dict:
+        return evaluate(self.model, self.eval_venv, self.episodes)
+
+    def updates(self) -> int:
+        return int(getattr(self.model, "_n_updates", 0))
+
+    def save_policy(self, path: Path) -> None:
+        self.model.save(path / "model.zip")
+
+    def save_checkpoint(self, path: Path) -> dict:
+        model = self.model
+        model.save(path / "model.zip")
+        if getattr(model, "replay_buffer", None) is not None:
+            model.save_replay_buffer(path / "replay_buffer.pkl")
+        state = rng_state(model.action_space)
+        state["starts"] = [w.state_before_reset for w in _start_wrappers(model.get_env())]
+        with open(path / "rng.pkl", "wb") as f:
+            pickle.dump(state, f)
+        # What resume checks the restored model against (SB3 only warns on an attribute it cannot load).
+        return {"self_imitation_store": len(getattr(model, "successes", ()))}
+
+
+def _restore_rng(ckpt: Path, model, venv) -> None:
+    with open(ckpt / "rng.pkl", "rb") as f:
+        state = pickle.load(f)
+    set_rng_state(state, model.action_space)
+    for wrapper, saved in zip(_start_wrappers(venv), state.get("starts", []), strict=False):
+        wrapper.rng.bit_generator.state = saved
+
+
+class RunCallback(BaseCallback):
+    """Reports SB3's steps to the recorder (per-env episode returns, low-level steps, primitive usage)
+    and calls its boundaries at episode/rollout boundaries, between updates, so that resume is exact."""
+
+    def __init__(self, recorder: RunRecorder, quantum: int, n_envs: int):
+        super().__init__()
+        self.recorder, self.quantum = recorder, quantum
+        self._ep_return = np.zeros(n_envs)
+        self._ep_success = np.zeros(n_envs, dtype=bool)
+        self.out_of_time = False
+
+    def _on_training_start(self) -> None:
+        self.recorder.start_progress(self.model.num_timesteps)
+
+    def _on_step(self) -> bool:
+        infos, rewards, dones = self.locals["infos"], self.locals["rewards"], self.locals["dones"]
+        for i, info in enumerate(infos):
+            self.recorder.add_steps(int(info["low_level_steps"]), [info["primitive"]])
+            self._ep_return[i] += float(rewards[i])
+            self._ep_success[i] |= bool(info["success"])
+            if dones[i]:
+                self.recorder.end_episode(self._ep_return[i], bool(self._ep_success[i]))
+                self._ep_return[i], self._ep_success[i] = 0.0, False
+        if self.out_of_time:
+            return False
+        self.recorder.advance_progress(len(infos))
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # Called after the previous update: the state here is what a resumed run starts from.
+        self.boundary(self.model.num_timesteps)
+
+    def _on_training_end(self) -> None:
+        self.recorder.close_progress()
+
+    def boundary(self, step: int, final: bool = False) -> None:
+        """The recorder's boundary at every multiple of the quantum (whole episodes of every env and
+        whole PPO rollouts); the first past the wall-clock budget is the run's last."""
+        if step % self.quantum:
+            return
+        # Never at step 0: a run stops at an episode boundary it reached, with a checkpoint to resume from.
+        if not final and step > 0 and self.recorder.out_of_time():
+            final = self.out_of_time = True  # wrap up here; the next step tells SB3 to stop
+        self.recorder.boundary(step, since=step - self.quantum, final=final)
+
+
+def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
+    """The model a run continues from (its latest complete checkpoint, on resume) or a new one; and
+    that checkpoint's counters (None for a new model)."""
+    layout = action_layout(venv) if cfg.algo == "sac" else {}
+    ckpt = latest_checkpoint(run) if cfg.resume else None
+    if ckpt is None:
+        if cfg.resume:
+            print(f"no complete checkpoint in {run}: starting from scratch")
+        if cfg.algo == "sac":
+            model = make_sac(cfg.sac, venv, cfg.obs, derived.gamma, cfg.seed, derived.device, **layout)
+        else:
+            model = make_ppo(cfg.ppo, venv, cfg.obs, derived.gamma, cfg.seed, derived.device)
+        return model, None
+    # The run's config decides SAC's options, also over a checkpoint saved before the model kept them.
+    options = sac_options(cfg.sac, **layout) if cfg.algo == "sac" else {}
+    model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device, **options)
+    if (ckpt / "replay_buffer.pkl").exists():
+        model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+    counters = read_counters(ckpt)
+    _restore_rng(ckpt, model, venv)
+    if cfg.algo == "sac":
+        saved = counters.get("self_imitation_store", 0)
+        if len(model.successes) != saved:
+            raise RuntimeError(
+                f"{ckpt}: the self-imitation store holds {len(model.successes)} transitions, the "
+                f"checkpoint saved {saved}; the model did not load completely"
+            )
+        model.successes.drop_partial_episodes()  # the envs start new episodes on resume
+    print(f"resuming {run} from {ckpt.name}")
+    return model, counters
+
+
+def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    venv = make_vec_env(cfg, derived, derived.n_envs, cfg.seed, training=True)
+    eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
+    model, counters = _load_or_build(cfg, derived, run, venv)
+    model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
+    learner = SB3Learner(model, eval_venv, cfg.eval_episodes)
+    names = usage_names(venv, cfg.control)
+    recorder = make_recorder(
+        cfg, run, names, learner, model.logger, counters, unit=derived.quantum, keep_best=True
+    )
+    callback = RunCallback(recorder, derived.quantum, derived.n_envs)
+    if cfg.algo == "sac" and cfg.sac.demos and counters is None:
+        # After the recorder exists, so that the recorded wall-clock includes the demonstrations.
+        from raps.agents.sb3.demos import add_demonstrations
+
+        add_demonstrations(model, cfg, make_vec_env(cfg, derived, 1, cfg.seed), run)
+    # Whole episodes (and PPO rollouts) only, so that the last checkpoint is an exact resume point.
+    total = -(-cfg.total_steps // derived.quantum) * derived.quantum
+    remaining = total - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callback, reset_num_timesteps=False, log_interval=10**9)
+    callback.boundary(model.num_timesteps, final=True)
+    if cfg.video:
+        write_video(model, cfg, derived, run, model.num_timesteps)
+    venv.close()
+    eval_venv.close()
+
+
+def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
+    video_venv = make_vec_env(cfg, derived, 1, cfg.seed, **video_env_kwargs(cfg.control))
+    frames: list = []
+    stats = evaluate(model, video_venv, 1, frames=frames)
+    video_venv.close()
+    return save_video(frames, run, step, stats["success"])
+
+
+def evaluate_checkpoint(
+    cfg: TrainConfig,
+    derived: Derived,
+    ckpt: Path,
+    episodes: int,
+    video: bool,
+    run: Path,
+    env_kwargs: dict,
+    step: int,
+) -> dict:
+    """`raps eval` of a saved policy (`ckpt`: a checkpoint or <run>/best; `step`: its env step)."""
+    venv = make_vec_env(cfg, derived, 1, cfg.seed, **env_kwargs)
+    model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device)
+    stats = evaluate(model, venv, episodes)
+    venv.close()
+    if video:
+        write_video(model, cfg, derived, run, step)
+    return stats

@@ -1,0 +1,108 @@
+"""Run directories and resume: an existing run is never overwritten, a resumed run equals the
+uninterrupted one (SAC, PPO, Dreamer; with primitive exploration and exploring starts), budgets grow."""
+
+import json
+
+import numpy as np
+import pytest
+from tiny_run import rows, tiny, without_wall_clock
+
+from raps.cli import main
+from raps.train import train
+
+pytestmark = pytest.mark.train_smoke  # every test here trains
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo", "dreamer"])
+def test_resume_equals_uninterrupted(tmp_path, algo):
+    full = train(tiny(tmp_path / "full", algo, "primitives", total=80))
+    part = train(tiny(tmp_path / "part", algo, "primitives", total=40))
+    train(tiny(tmp_path / "part", algo, "primitives", total=80, resume=True))
+    assert without_wall_clock(rows(full)) == without_wall_clock(rows(part))
+    import torch
+
+    if algo == "dreamer":
+        a = torch.load(full / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
+        b = torch.load(part / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+        return
+
+    from raps.agents.sb3.models import algo_class
+
+    cls = algo_class(algo)
+    a = cls.load(sorted((full / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
+    b = cls.load(sorted((part / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
+    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert ka == kb and torch.equal(va, vb), ka
+
+
+def test_existing_run_is_never_overwritten(tmp_path):
+    run = train(tiny(tmp_path / "r", "sac", "primitives", total=20))
+    before = (run / "metrics.csv").read_text()
+    with pytest.raises(ValueError, match="already exists.*--resume.*--force"):
+        train(tiny(tmp_path / "r", "sac", "primitives", total=20))
+    assert (run / "metrics.csv").read_text() == before
+    train(tiny(tmp_path / "r", "sac", "primitives", total=20, force=True))
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("r.old-")]
+    assert len(aside) == 1 and (aside[0] / "metrics.csv").read_text() == before
+
+
+def test_resume_can_extend_the_time_budget(tmp_path):
+    # A run stopped by its wall-clock budget continues when the resume grants more time.
+    run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
+    stopped = int(rows(run)[-1]["env_steps"])
+    assert stopped < 40
+    train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=10.0, resume=True))
+    assert int(rows(run)[-1]["env_steps"]) == 40
+    assert json.loads((run / "config.json").read_text())["config"]["max_minutes"] == 10.0
+
+
+def test_cli_resume_without_total_steps_keeps_the_saved_target(tmp_path):
+    run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
+    assert int(rows(run)[-1]["env_steps"]) < 40
+    assert main(["train", "--run-dir", str(run), "--resume", "--max-minutes", "0.5", "--no-progress"]) == 0
+    assert int(rows(run)[-1]["env_steps"]) == 40  # not the CLI's default 20,000
+    assert json.loads((run / "config.json").read_text())["config"]["total_steps"] == 40
+
+
+def test_resume_equals_uninterrupted_with_primitive_exploration(tmp_path):
+    import dataclasses
+
+    def cfg(path, total, **kw):
+        base = tiny(path, "sac", "primitives", total=total, **kw)
+        return dataclasses.replace(base, sac=dataclasses.replace(base.sac, primitive_explore=0.5))
+
+    full = train(cfg(tmp_path / "full", 80))
+    train(cfg(tmp_path / "part", 40))
+    part = train(cfg(tmp_path / "part", 80, resume=True))
+    keep = ("env_steps", "updates", "train_return", "eval_return")
+    assert [[r[c] for c in keep] for r in rows(full)] == [[r[c] for c in keep] for r in rows(part)]
+    usage = [c for c in rows(full)[0] if c.startswith("usage_")]
+    assert [[r[c] for c in usage] for r in rows(full)] == [[r[c] for c in usage] for r in rows(part)]
+    # The trainer turns exploration on: the same run without it chooses other primitives.
+    plain = train(tiny(tmp_path / "plain", "sac", "primitives", total=80))
+    assert [[r[c] for c in usage] for r in rows(plain)] != [[r[c] for c in usage] for r in rows(full)]
+
+
+def test_resume_equals_uninterrupted_with_exploring_starts(tmp_path):
+    import dataclasses
+
+    def cfg(path, total, **kw):
+        return dataclasses.replace(tiny(path, "sac", "primitives", total=total, **kw), start_noise=0.2)
+
+    full = train(cfg(tmp_path / "full", 80))
+    train(cfg(tmp_path / "part", 40))
+    part = train(cfg(tmp_path / "part", 80, resume=True))
+    keep = ("env_steps", "updates", "low_level_steps", "train_return", "eval_return")
+    assert [[r[c] for c in keep] for r in rows(full)] == [[r[c] for c in keep] for r in rows(part)]
+    import pickle
+
+    def observations(run):
+        with open(run / "checkpoints" / "step_80" / "replay_buffer.pkl", "rb") as f:
+            buffer = pickle.load(f)
+        return buffer.observations[: buffer.pos]
+
+    # Every stored state (the hand position first) is the same: the resumed run drew the same starts.
+    np.testing.assert_array_equal(observations(full), observations(part))
+    plain = train(tiny(tmp_path / "plain", "sac", "primitives", total=80))
+    assert not np.array_equal(observations(plain)[:, 0, :3], observations(full)[:, 0, :3])
