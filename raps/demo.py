@@ -18,8 +18,7 @@ import imageio.v2 as imageio
 import numpy as np
 
 import raps
-from raps.scripted import kitchen, metaworld
-from raps.scripted.metaworld import run_solution
+from raps.scripted import kitchen, metaworld, run_solution
 
 #: Every scripted solution the demo shows: the paper's six Meta-World tasks, the nine Kitchen tasks
 #: and robosuite Lift (on two arms, the same script) and Door (each suite only when

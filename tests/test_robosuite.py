@@ -10,7 +10,7 @@ pytest.importorskip("robosuite")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import raps  # noqa: E402
-from raps.scripted.metaworld import run_solution  # noqa: E402
+from raps.scripted import run_solution  # noqa: E402
 
 ROBOSUITE_PRIMITIVES = {
     "grasp",

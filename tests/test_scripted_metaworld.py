@@ -3,7 +3,8 @@
 import pytest
 
 import raps
-from raps.scripted.metaworld import SOLUTIONS, run_solution
+from raps.scripted import run_solution
+from raps.scripted.metaworld import SOLUTIONS
 
 SEEDS = range(20)
 REQUIRED = {task: 0.9 for task in SOLUTIONS}

@@ -75,7 +75,7 @@ def scripted(
 ) -> dict:
     """Success of the scripted solutions (one script per task, the same on every arm) over `seeds`
     randomized seeds, as an arm x task table: cross-robot transfer at the scripted level."""
-    from raps.scripted.metaworld import run_solution
+    from raps.scripted import run_solution
     from raps.suites.robosuite import ROBOTS
 
     robots = robots or ROBOTS

@@ -113,22 +113,3 @@ SOLUTIONS: dict[str, Callable[[RapsEnv], Iterator[np.ndarray]]] = {
     "metaworld-assembly": assembly,
     "metaworld-disassemble": disassemble,
 }
-
-
-def run_solution(env, task_id: str) -> tuple[bool, int, list[str]]:
-    """Run the scripted solution on a reset env; returns (success at any step, primitives used, names)."""
-    from raps.scripted import solutions as all_solutions
-
-    solutions = all_solutions()
-    if task_id not in solutions:
-        raise ValueError(f"no scripted solution for {task_id!r}; available: {sorted(solutions)}")
-    u = env.unwrapped
-    success, used, names = False, 0, []
-    for action in solutions[task_id](u):
-        _, _, terminated, truncated, info = env.step(action)
-        used += 1
-        names.append(info["primitive"])
-        success = success or info["success"]
-        if terminated or truncated:
-            break
-    return success, used, names

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from raps.sweep import fields
+from raps.sweep.trial import Evaluation
 
 SCALES = ("cpu", "full")
 TOP_KEYS = (
@@ -48,33 +49,6 @@ SCALE_KEYS = ("description", "base", "grid", "when", "resources", "max_failures"
 RESOURCE_KEYS = ("cpus", "gpus")
 EVAL_KEYS = ("name", "task", "robot", "seed", "episodes", "checkpoint")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """A `raps eval` run on a trial's final policy, e.g. zero-shot on another arm."""
-
-    name: str
-    episodes: int = 20
-    task: str | None = None
-    robot: str | None = None
-    seed: int | None = None
-    checkpoint: str = "latest"
-
-    def argv(self, run: Path) -> list[str]:
-        out = ["--run", str(run), "--episodes", str(self.episodes), "--checkpoint", self.checkpoint]
-        for flag, value in (("--task", self.task), ("--robot", self.robot), ("--seed", self.seed)):
-            if value is not None:
-                out += [flag, str(value)]
-        return out
-
-    def output(self, run: Path, trained_task: str) -> Path:
-        """The file `raps eval` writes for these settings (its naming, raps/evaluate.py)."""
-        suffix = (f"_{self.robot}" if self.robot else "") + (
-            f"_seed{self.seed}" if self.seed is not None else ""
-        )
-        suffix += "_best" if self.checkpoint == "best" else ""
-        return run / f"eval_{self.task or trained_task}{suffix}.json"
 
 
 @dataclass(frozen=True)

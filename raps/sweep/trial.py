@@ -24,6 +24,7 @@ import socket
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 DONE = "done.json"
@@ -37,6 +38,33 @@ LOCK_WAIT_S = 30.0
 
 class TrialError(RuntimeError):
     """`raps train` (or a trial's evaluation) failed; the message ends with its log's last lines."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A `raps eval` run on a trial's final policy, e.g. zero-shot on another arm."""
+
+    name: str
+    episodes: int = 20
+    task: str | None = None
+    robot: str | None = None
+    seed: int | None = None
+    checkpoint: str = "latest"
+
+    def argv(self, run: Path) -> list[str]:
+        out = ["--run", str(run), "--episodes", str(self.episodes), "--checkpoint", self.checkpoint]
+        for flag, value in (("--task", self.task), ("--robot", self.robot), ("--seed", self.seed)):
+            if value is not None:
+                out += [flag, str(value)]
+        return out
+
+    def output(self, run: Path, trained_task: str) -> Path:
+        """The file `raps eval` writes for these settings (its naming, raps/evaluate.py)."""
+        suffix = (f"_{self.robot}" if self.robot else "") + (
+            f"_seed{self.seed}" if self.seed is not None else ""
+        )
+        suffix += "_best" if self.checkpoint == "best" else ""
+        return run / f"eval_{self.task or trained_task}{suffix}.json"
 
 
 def _now() -> str:
@@ -223,8 +251,6 @@ def prepare_run_dir(run: Path) -> int | None:
 
 
 def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
-    from raps.sweep.experiment import Evaluation
-
     results = {}
     for data in spec.get("evaluations", []):
         ev = Evaluation(**data)
