@@ -222,3 +222,17 @@ def test_sac_options_are_saved_with_the_model_and_a_load_can_override_them(tmp_p
     assert {name: getattr(loaded, name) for name in options} == options
     overridden = PrimitiveSAC.load(tmp_path / "model.zip", env=env, device="cpu", primitive_explore=0.0)
     assert overridden.primitive_explore == 0.0 and overridden.self_imitation == 0.5
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["SuccessStore", "RADPolicy", "PixelEncoder", "DetachedConvActor", "EncoderCritic", "PrimitiveSAC"],
+)
+def test_classes_older_checkpoints_pickled_still_resolve(name):
+    """Models saved before raps.agents.sb3 became a package name these classes `raps.agents.sb3.<name>`
+    (SB3 pickles the policy class, its features extractor and the success store by reference)."""
+    import importlib
+    import pickle
+
+    cls = pickle.loads(f"craps.agents.sb3\n{name}\n.".encode())  # a pickle's global reference, as saved
+    assert cls.__name__ == name and cls is getattr(importlib.import_module(cls.__module__), name)

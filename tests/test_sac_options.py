@@ -47,7 +47,7 @@ def test_behaviour_cloning_reproduces_the_scripted_solution(tmp_path, capsys):
     assert out["success"] == 1.0
     # The cloned policy calls the script's primitives in the script's order.
     import raps
-    from raps.scripted.metaworld import run_solution
+    from raps.scripted import run_solution
 
     _, used, names = run_solution(raps.make(TASK, obs="state", seed=0), TASK)
     assert json.loads((run / "demos.json").read_text())["env_steps"] == used
