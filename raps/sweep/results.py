@@ -200,7 +200,8 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
         finished = [r for r in members if r.status == "done"]
         metrics = [trial_metrics(r) for r in finished]
         row = dict(zip(cell_axes, key))
-        row["trials"], row["failures"] = len(members), len(members) - len(finished)
+        # Pending and unfinished trials of a sweep in progress are not failures.
+        row["trials"], row["failures"] = len(members), sum(r.status == "failed" for r in members)
         for name in ("final_success", "best_success"):
             _put(row, name, [m[name] for m in metrics if name in m])
         for thr in THRESHOLDS:
