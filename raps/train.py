@@ -153,16 +153,6 @@ def _validate_algo_sizes(cfg: TrainConfig) -> None:
         raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
 
 
-def _validate_algo_sizes(cfg: TrainConfig) -> None:
-    cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
-    rate = cfg.sac.ent_coef_learning_rate
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < math.inf:
-        raise ValueError(f"sac.ent_coef_learning_rate must be a positive finite number, got {rate!r}")
-    size = cfg.sac.buffer_size
-    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
-        raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
-
-
 def derive(cfg: TrainConfig) -> Derived:
     import torch
 
