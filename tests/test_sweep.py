@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -24,8 +25,7 @@ pytest.importorskip("yaml")
 from raps.sweep.results import VOLATILE_COLUMNS  # noqa: E402
 
 # A metrics row, an evaluation and a checkpoint every 10 env steps: raw trials (horizon 10) end at 20,
-# primitive ones at 80, so that a driver killed while one runs leaves it mid-run (the kill reaches the
-# trial's raps train ~2 s later).
+# primitive ones at 80.
 TINY_BASE = """
 base:
   algo: sac
@@ -87,6 +87,31 @@ if sys.argv[:2] == ["-m", "train"] and "--seed" in sys.argv:
         def append(self, row):
             if int(row["env_steps"]) > 10:
                 raise RuntimeError("injected failure for the sweep test")
+            _append(self, row)
+
+        raps.train.MetricsLog.append = append
+"""
+
+
+# Holds the first launch of the metaworld-reach primitives seed-0 trial before it logs env step 40 (its
+# checkpoint at 30 is complete by then) and marks it in RAPS_TEST_HOLD_DIR, so that the test kills the
+# driver while the trial is certainly mid-run, however fast this machine is. Resumed launches never hold.
+HOLD_HOOK = """
+import os, sys
+from pathlib import Path
+argv = sys.argv
+if argv[:2] == ["-m", "train"] and "--resume" not in argv and "--run-dir" in argv:
+    run = Path(argv[argv.index("--run-dir") + 1])
+    if run.name.startswith("metaworld-reach_primitives_s0_"):
+        import time
+        import raps.train
+
+        _append = raps.train.MetricsLog.append
+
+        def append(self, row):
+            if int(row["env_steps"]) >= 40:
+                (Path(os.environ["RAPS_TEST_HOLD_DIR"]) / run.name).touch()
+                time.sleep(600)
             _append(self, row)
 
         raps.train.MetricsLog.append = append
@@ -189,9 +214,14 @@ def _alive(pid: int) -> bool:
 
 def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterrupted, tmp_path):
     directory = tmp_path / "tiny-cpu"
+    hook, held = tmp_path / "hook", tmp_path / "held"
+    hook.mkdir()
+    held.mkdir()
+    (hook / "sitecustomize.py").write_text(textwrap.dedent(HOLD_HOOK))
+    path = os.pathsep.join(filter(None, [str(hook), os.environ.get("PYTHONPATH")]))
     driver = subprocess.Popen(
         _sweep_cmd(tiny_file, tmp_path, "--max-concurrent", "2"),
-        env=_env(),
+        env=_env(PYTHONPATH=path, RAPS_TEST_HOLD_DIR=str(held)),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -207,7 +237,7 @@ def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterr
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and driver.poll() is None:
         done, running = state()
-        if len(done) >= 2 and any("_primitives_" in t and step <= 30 for t, step in running.items()):
+        if len(done) >= 2 and any(held.iterdir()):
             break
         time.sleep(0.05)
     assert driver.poll() is None, "the sweep ended before the test could interrupt it"
@@ -364,3 +394,56 @@ def test_resume_refuses_a_changed_experiment(tiny_file, uninterrupted, tmp_path)
         _sweep_cmd(tiny_file, uninterrupted.parent), env=_env(), capture_output=True, text=True
     )
     assert again.returncode == 2 and "already exists; pass --resume" in again.stderr
+
+
+def test_an_archive_holds_the_finished_trials_and_a_sweep_continued_from_it_reruns_none(
+    tiny_file, uninterrupted, tmp_path
+):
+    out = tmp_path / "docs"
+    proc = subprocess.run(
+        [sys.executable, "-m", "raps.cli", "report", str(uninterrupted), "--out", str(out), "--archive"],
+        env=_env(),
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    archive = out / "sweep"
+    files = [p for p in archive.rglob("*") if p.is_file()]
+    assert not any("checkpoints" in p.parts or p.suffix in (".pt", ".zip") for p in files)
+    assert not any(str(uninterrupted) in p.read_text() for p in files)  # no machine's paths
+    assert _rows(archive / "results.csv") == _rows(uninterrupted / "results.csv")
+    assert (out / "REPORT.md").exists() and str(uninterrupted) not in (out / "REPORT.md").read_text()
+    # Continued on "another machine": the archive copied into a new storage; nothing runs again.
+    storage = tmp_path / "elsewhere"
+    shutil.copytree(archive, storage / "tiny-cpu")
+    proc = subprocess.run(
+        _sweep_cmd(tiny_file, storage, "--resume"), env=_env(), capture_output=True, text=True, timeout=400
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    for tid in json.loads((storage / "tiny-cpu" / "sweep.json").read_text())["trials"]:
+        assert len(_trial(storage / "tiny-cpu", tid)["launches"]) == 1
+    assert _rows(storage / "tiny-cpu" / "results.csv") == _rows(uninterrupted / "results.csv")
+
+
+def test_archiving_merges_into_an_earlier_archive_and_refuses_another_experiment(uninterrupted, tmp_path):
+    from raps.sweep.archive import archive_sweep
+
+    out = tmp_path / "docs"
+    archive_sweep(uninterrupted, out)
+    # A later sweep directory of the same experiment that lacks one finished trial (say it was laid anew
+    # and has not rerun it yet): archiving it keeps the archived trial.
+    partial = tmp_path / "partial" / "tiny-cpu"
+    shutil.copytree(uninterrupted, partial, ignore=shutil.ignore_patterns("checkpoints", "tune"))
+    dropped = sorted(p.parent.name for p in partial.glob("trials/*/done.json"))[0]
+    (partial / "trials" / dropped / "done.json").unlink()
+    archive_sweep(partial, out)
+    assert (out / "sweep" / "trials" / dropped / "done.json").exists()
+    assert _rows(out / "sweep" / "results.csv") == _rows(uninterrupted / "results.csv")
+    other = tmp_path / "other" / "tiny-cpu"
+    shutil.copytree(partial, other)
+    sweep = json.loads((other / "sweep.json").read_text())
+    sweep["fingerprint"] = "something else"
+    (other / "sweep.json").write_text(json.dumps(sweep))
+    with pytest.raises(ValueError, match="is not an archive of this experiment"):
+        archive_sweep(other, out)
+    assert (out / "sweep" / "trials" / dropped / "done.json").exists()  # untouched
