@@ -83,6 +83,10 @@ class Report:
     """A sweep directory (<storage>/<name>-<scale>)."""
     out: Path | None = None
     """Output directory (default: SWEEP_DIR/report)."""
+    archive: bool = False
+    """Also write OUT/sweep: the finished trials without checkpoints (merged into an earlier archive of
+    the same experiment); the report is then made from it. Copy it to <storage>/<name>-<scale> and
+    `raps sweep FILE --resume` to continue the sweep on another machine."""
 
 
 def _check_positive(flag: str, value: int) -> None:
@@ -192,7 +196,14 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
 def _report(options: Report, _args: Sequence[str]) -> int:
     from raps.sweep.report import write_report
 
-    print(f"wrote {write_report(options.sweep_dir, options.out)}")
+    source, out = options.sweep_dir, options.out
+    if options.archive:
+        from raps.sweep.archive import archive_sweep
+
+        out = out if out is not None else options.sweep_dir / "report"
+        source = archive_sweep(options.sweep_dir, out)
+        print(f"wrote {source}")
+    print(f"wrote {write_report(source, out)}")
     return 0
 
 

@@ -1,0 +1,100 @@
+"""A sweep's portable record: its finished trials without checkpoints, small enough to keep with a report.
+
+A sweep longer than one machine's life (a session that ends, a node that is given back) keeps its
+storage only as long as that machine. The archive (`raps report SWEEP_DIR --out DIR --archive`, written
+to `DIR/sweep/`) holds what the results need and what a resume needs to skip a finished trial:
+
+    sweep.json, experiment.yaml, results.csv, summary.csv
+    trials/<id>/trial.json, done.json          (the launches and the done marker)
+    runs/<id>/config.json, metrics.csv, eval_*.json
+
+Checkpoints, TensorBoard files, logs and Tune's state stay behind, and so do unfinished and failed
+trials (they run again when the sweep continues). `raps report` reads an archive like any sweep
+directory. To continue the sweep elsewhere, copy the archive to `<storage>/<name>-<scale>` and run
+`raps sweep FILE --storage <storage> --resume`: the archived trials are skipped.
+
+Archiving into an existing archive of the same experiment merges: a trial archived before and not
+finished in this sweep directory is kept, so no finished result is ever dropped. Absolute paths of the
+sweep directory are written as `sweeps/<name>-<scale>` (the default storage), so that an archive names
+no machine's paths."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+from raps.sweep import trial as trial_files
+
+ARCHIVE = "sweep"
+_TOP = ("experiment.yaml",)
+_TRIAL_FILES = (trial_files.TRIAL, trial_files.DONE)
+_RUN_FILES = ("config.json", "metrics.csv")
+
+
+def _portable(text: str, directory: Path) -> str:
+    return text.replace(str(directory), f"sweeps/{directory.name}")
+
+
+def _copy_text(src: Path, dst: Path, directory: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text(_portable(src.read_text(), directory))
+
+
+def _done_trials(directory: Path, sweep: dict) -> list[str]:
+    return [t for t in sweep["trials"] if (directory / "trials" / t / trial_files.DONE).exists()]
+
+
+def _copy_trial(src_dir: Path, dst_dir: Path, tid: str, directory: Path) -> None:
+    for name in _TRIAL_FILES:
+        _copy_text(src_dir / "trials" / tid / name, dst_dir / "trials" / tid / name, directory)
+    run = src_dir / "runs" / tid
+    for path in [run / n for n in _RUN_FILES] + sorted(run.glob("eval_*.json")):
+        if path.exists():
+            _copy_text(path, dst_dir / "runs" / tid / path.name, directory)
+
+
+def archive_sweep(directory: Path, out: Path) -> Path:
+    """Write (or merge into) the archive `out/sweep` of the sweep in `directory`; returns its path."""
+    from raps.sweep.results import write_results
+
+    directory, out = Path(directory).resolve(), Path(out)
+    sweep = trial_files.read_json(directory / "sweep.json")
+    if sweep is None:
+        raise ValueError(f"{directory} is not a sweep directory (no sweep.json)")
+    target = out / ARCHIVE
+    if target.resolve() == directory:
+        raise ValueError(f"{directory} is already an archive; pass a sweep's storage directory")
+    earlier = trial_files.read_json(target / "sweep.json") if target.exists() else None
+    if target.exists() and (earlier is None or earlier.get("fingerprint") != sweep["fingerprint"]):
+        raise ValueError(
+            f"{target} exists and is not an archive of this experiment ({sweep['name']}, "
+            f"{sweep['scale']} scale, the same trials); archive into another --out"
+        )
+    building = out / f".{ARCHIVE}.partial-{int(time.time())}"
+    building.mkdir(parents=True)
+    try:
+        done = _done_trials(directory, sweep)
+        if earlier is not None:  # keep what was archived before and is not finished here
+            for tid in _done_trials(target, earlier):
+                if tid not in done:
+                    _copy_trial(target, building, tid, directory)
+        for tid in done:
+            _copy_trial(directory, building, tid, directory)
+        for name in _TOP:
+            if (directory / name).exists():
+                _copy_text(directory / name, building / name, directory)
+        _copy_text(directory / "sweep.json", building / "sweep.json", directory)
+        (building / "runs").mkdir(exist_ok=True)
+        write_results(building)
+    except BaseException:
+        shutil.rmtree(building, ignore_errors=True)
+        raise
+    if target.exists():
+        old = out / f".{ARCHIVE}.replaced-{int(time.time())}"
+        target.rename(old)
+        building.rename(target)
+        shutil.rmtree(old)
+    else:
+        building.rename(target)
+    return target
