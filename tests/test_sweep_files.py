@@ -77,6 +77,47 @@ def test_when_rules_set_fields_for_matching_trials_only():
     assert "--horizon" in next(t for t in exp.trials() if t.params["control"] == "raw").argv
 
 
+def test_variants_are_named_sets_of_fields_on_the_variant_axis():
+    variants = {
+        "sac": {"algo": "sac"},
+        "sac-si": {"algo": "sac", "sac.self_imitation": 5.0},
+        "dreamer": {"algo": "dreamer", "dreamer.train_every": 2},
+    }
+    data = _data(base={"obs": "state", "total_steps": 20}, variants=variants)
+    data["grid"] = {"task": ["metaworld-drawer-close"], "variant": list(variants)}
+    data["when"] = [{"if": {"variant": "dreamer"}, "set": {"dreamer.prefill": 10}}]
+    data["claims"] = [{"claim": "x", "left": {"variant": "sac-si"}, "op": ">", "right": {"variant": "sac"}}]
+    trials = {t.params["variant"]: t for t in parse(data, "cpu").trials()}
+    assert list(trials) == ["sac", "sac-si", "dreamer"]
+    assert (
+        trials["sac-si"].overrides["sac.self_imitation"] == 5.0
+        and "sac.self_imitation" not in trials["sac"].overrides
+    )
+    assert (
+        trials["dreamer"].overrides["dreamer.prefill"] == 10 and "variant" not in trials["dreamer"].overrides
+    )
+    assert "--sac.self-imitation" in trials["sac-si"].argv and trials["dreamer"].id.startswith(
+        "metaworld-drawer-close_dreamer_s1_"
+    )
+    for bad, match in (
+        (
+            {"grid": {"variant": ["sac", "td3"]}},
+            r"unknown variant\(s\) \['td3'\]; variants: \['sac', 'sac-si'",
+        ),
+        ({"variants": {**variants, "x": {"task": "metaworld-reach"}}}, r"variants.x sets grid axis 'task'"),
+        ({"variants": {"x": {"sac.batch_sise": 1}}}, r"unknown field 'sac.batch_sise'"),
+        ({"grid": {"task": ["metaworld-drawer-close"]}}, r"no 'variant' axis"),
+    ):
+        changed = {**data, **bad}
+        if "variants" in bad and "x" in bad["variants"] and len(bad["variants"]) == 1:
+            changed["grid"] = {"task": ["metaworld-drawer-close"], "variant": ["x"]}
+            changed.pop("when"), changed.pop("claims")
+        if "grid" in bad:
+            changed.pop("when"), changed.pop("claims")
+        with pytest.raises(ValueError, match=match):
+            parse(changed, "cpu").trials()
+
+
 @pytest.mark.parametrize(
     "changes,match",
     [

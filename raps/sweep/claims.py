@@ -67,7 +67,7 @@ def _check_side(side, exp, where: str) -> None:
             continue
         if axis not in exp.grid:
             raise ValueError(f"{where} names {axis!r}, not a grid axis; axes: {exp.axes}")
-        if fields.check_value(axis, value) not in exp.grid[axis]:
+        if fields.check_axis_value(axis, value) not in exp.grid[axis]:
             raise ValueError(f"{where}: {axis}={value!r} is not in the grid: {exp.grid[axis]}")
 
 

@@ -11,6 +11,9 @@ grid:                               # axes; their product is the trials (any fie
 when:                               # settings for some trials, applied in order
   - if: {control: raw}
     set: {eval_every: 5000}
+variants:                           # named sets of fields, the values of a grid axis `variant`
+  sac: {algo: sac}                  # (applied after base, before when; e.g. methods to compare)
+  sac-self-imitation: {algo: sac, sac.self_imitation: 5}
 resources: {cpus: 1, gpus: 0}       # per trial; gpus may be a fraction
 max_failures: 1                     # retries of a failed trial
 replicates: [seed]                  # axes that summary.csv and the report average over
@@ -43,9 +46,11 @@ from raps.sweep.trial import Evaluation
 SCALES = ("cpu", "full")
 TOP_KEYS = (
     "name", "description", "base", "grid", "when", "resources", "max_failures", "replicates",
-    "evaluations", "claims", "scales",
+    "evaluations", "claims", "scales", "variants",
 )  # fmt: skip
-SCALE_KEYS = ("description", "base", "grid", "when", "resources", "max_failures", "evaluations", "claims")
+SCALE_KEYS = (
+    "description", "base", "grid", "when", "resources", "max_failures", "evaluations", "claims", "variants",
+)  # fmt: skip
 RESOURCE_KEYS = ("cpus", "gpus")
 EVAL_KEYS = ("name", "task", "robot", "seed", "episodes", "checkpoint")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
@@ -80,6 +85,8 @@ class Experiment:
     base: dict[str, Any]
     grid: dict[str, list[Any]]
     when: list[dict[str, dict[str, Any]]]
+    variants: dict[str, dict[str, Any]]
+    """Variant name -> the fields it sets (the values of the grid axis `variant`)."""
     cpus: float
     gpus: float
     max_failures: int
@@ -111,7 +118,7 @@ def _merge(name: str, top: dict, scale: dict) -> dict:
     for key, value in scale.items():
         if key not in top:
             top[key] = value
-        elif key in ("base", "grid", "resources"):
+        elif key in ("base", "grid", "resources", "variants"):
             _mapping(value, f"{name}: scales.{key}")
             top[key] = {**_mapping(top[key], f"{name}: {key}"), **value}
         elif key in ("when", "claims", "evaluations"):
@@ -155,7 +162,9 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
     _unknown_keys(scale_data, SCALE_KEYS, f"{where}: scales.{scale}")
     merged = _merge(where, {k: v for k, v in data.items() if k != "scales"}, scale_data)
     base = {k: fields.check_value(k, v) for k, v in _mapping(merged.get("base"), f"{where}: base").items()}
-    grid = _grid(_mapping(merged.get("grid"), f"{where}: grid"), base, where)
+    raw_grid = _mapping(merged.get("grid"), f"{where}: grid")
+    variants = _variants(_mapping(merged.get("variants"), f"{where}: variants"), raw_grid, base, where)
+    grid = _grid(raw_grid, base, where, variants)
     cpus, gpus = _resources(_mapping(merged.get("resources"), f"{where}: resources"), where)
     max_failures = merged.get("max_failures", 1)
     if not isinstance(max_failures, int) or isinstance(max_failures, bool) or max_failures < 0:
@@ -171,6 +180,7 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
         base=base,
         grid=grid,
         when=_rules(merged.get("when") or [], grid, where),
+        variants=variants,
         cpus=cpus,
         gpus=gpus,
         max_failures=max_failures,
@@ -202,7 +212,22 @@ def load(path: str | Path, scale: str) -> Experiment:
     return parse(data, scale, source=text, where=str(path))
 
 
-def _grid(grid: dict, base: dict, where: str) -> dict[str, list]:
+def _variants(variants: dict, grid: dict, base: dict, where: str) -> dict[str, dict[str, Any]]:
+    out = {}
+    for name, settings in variants.items():
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise ValueError(f"{where}: variant names are words of letters, digits, '.', '_', '-': {name!r}")
+        settings = _mapping(settings, f"{where}: variants.{name}")
+        for key in settings:
+            if key in grid:
+                raise ValueError(f"{where}: variants.{name} sets grid axis {key!r}; axes name the trials")
+        out[name] = {k: fields.check_value(k, v) for k, v in settings.items()}
+    if out and fields.VARIANT_AXIS not in grid:
+        raise ValueError(f"{where}: variants are defined but the grid has no {fields.VARIANT_AXIS!r} axis")
+    return out
+
+
+def _grid(grid: dict, base: dict, where: str, variants: dict | None = None) -> dict[str, list]:
     import raps
 
     out = {}
@@ -211,7 +236,14 @@ def _grid(grid: dict, base: dict, where: str) -> dict[str, list]:
             raise ValueError(f"{where}: {axis!r} is both a base field and a grid axis; keep one")
         if not isinstance(values, list) or not values:
             raise ValueError(f"{where}: grid axis {axis!r} needs a non-empty list of values, got {values!r}")
-        checked = [fields.check_value(axis, v) for v in values]
+        if axis == fields.VARIANT_AXIS:
+            unknown = [v for v in values if v not in (variants or {})]
+            if unknown:
+                raise ValueError(
+                    f"{where}: grid axis {axis!r} names unknown variant(s) {unknown}; "
+                    f"variants: {list(variants or {})}"
+                )
+        checked = [fields.check_axis_value(axis, v) for v in values]
         if len({json.dumps(fields.plain(v)) for v in checked}) < len(checked):
             raise ValueError(f"{where}: grid axis {axis!r} repeats a value: {values}")
         out[axis] = checked
@@ -244,7 +276,7 @@ def _rules(rules, grid: dict, where: str) -> list[dict[str, dict[str, Any]]]:
         for axis, value in condition.items():
             if axis not in grid:
                 raise ValueError(f"{where}: when[{i}].if names {axis!r}, not a grid axis; axes: {list(grid)}")
-            value = fields.check_value(axis, value)
+            value = fields.check_axis_value(axis, value)
             if value not in grid[axis]:
                 raise ValueError(f"{where}: when[{i}].if: {axis}={value!r} is not in the grid: {grid[axis]}")
             condition[axis] = value
@@ -285,7 +317,7 @@ def _label(axis: str, value) -> str:
         return f"s{value}"
     if axis == "task_seed":
         return f"t{value}"
-    if axis in ("task", "control", "algo", "obs", "reward", "robot", "dummy"):
+    if axis in ("task", "control", "algo", "obs", "reward", "robot", "dummy", fields.VARIANT_AXIS):
         return str(value)
     text = ",".join(map(str, value)) if isinstance(value, (tuple, list)) else str(value)
     return f"{axis.split('.')[-1]}-{text}"
@@ -308,7 +340,8 @@ def _expand(exp: Experiment) -> list[Trial]:
     trials = []
     for values in itertools.product(*exp.grid.values()):
         params = dict(zip(exp.grid, values))
-        overrides = {**exp.base, **params}
+        variant = exp.variants.get(params.get(fields.VARIANT_AXIS), {})
+        overrides = {**exp.base, **variant, **{a: v for a, v in params.items() if a != fields.VARIANT_AXIS}}
         for rule in exp.when:
             if all(params[a] == v for a, v in rule["if"].items()):
                 overrides.update(rule["set"])

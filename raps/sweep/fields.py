@@ -156,6 +156,19 @@ def check_value(name: str, value):
     return coerce(value, field_spec(name).annotation, name)
 
 
+#: The grid axis whose values name an experiment's `variants` (sets of fields) rather than one field.
+VARIANT_AXIS = "variant"
+
+
+def check_axis_value(axis: str, value):
+    """A grid axis value: a variant's name as written, any other axis's as its field's type."""
+    if axis == VARIANT_AXIS:
+        if not isinstance(value, str):
+            raise ValueError(f"variant names are strings, got {value!r}")
+        return value
+    return check_value(axis, value)
+
+
 def build_config(overrides: dict[str, Any]):
     """A `TrainConfig` with these dotted fields replaced (values already checked)."""
     cls = _config_class()
