@@ -35,7 +35,10 @@ claims:
     right: {control: dmp}
 scales:
   cpu:
-    # Fits a 2-core machine: SAC from state, 15 minutes a run, two at a time (60 runs: ~7.5 h).
+    # Fits a 2-core machine: SAC from state, 15 minutes a run, two at a time, on one Kitchen and one
+    # Meta-World task (24 runs: ~3 h).
+    grid:
+      task: [kitchen-microwave, metaworld-drawer-close]
     base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
            eval_episodes: 1, checkpoint_every: 5000}
     when:
