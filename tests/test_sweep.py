@@ -410,9 +410,9 @@ def test_an_archive_holds_the_finished_trials_and_a_sweep_continued_from_it_reru
     archive = out / "sweep"
     files = [p for p in archive.rglob("*") if p.is_file()]
     assert not any("checkpoints" in p.parts or p.suffix in (".pt", ".zip") for p in files)
-    assert not any(str(uninterrupted) in p.read_text() for p in files)  # no machine's paths
+    assert not any(str(uninterrupted.parent) in p.read_text() for p in files)  # no machine's paths
     assert _rows(archive / "results.csv") == _rows(uninterrupted / "results.csv")
-    assert (out / "REPORT.md").exists() and str(uninterrupted) not in (out / "REPORT.md").read_text()
+    assert (out / "REPORT.md").exists() and str(uninterrupted.parent) not in (out / "REPORT.md").read_text()
     # Continued on "another machine": the archive copied into a new storage; nothing runs again.
     storage = tmp_path / "elsewhere"
     shutil.copytree(archive, storage / "tiny-cpu")

@@ -374,3 +374,14 @@ def test_a_trial_resumes_from_the_checkpoint_raps_train_would(tmp_path):
         if complete:
             (path / "counters.json").write_text("{}")
     assert latest_checkpoint_step(tmp_path) == 100 == int(latest_checkpoint(tmp_path).name.split("_")[1])
+
+
+def test_an_archive_writes_the_storage_as_sweeps_and_leaves_other_paths():
+    from raps.sweep.archive import _portable
+
+    directory = Path("/data/store/exp-cpu")
+    text = '["--storage", "/data/store"] /data/store/exp-cpu/runs/a /data/store2/x /data/storey'
+    assert (
+        _portable(text, directory)
+        == '["--storage", "sweeps"] sweeps/exp-cpu/runs/a /data/store2/x /data/storey'
+    )

@@ -14,12 +14,13 @@ directory. To continue the sweep elsewhere, copy the archive to `<storage>/<name
 `raps sweep FILE --storage <storage> --resume`: the archived trials are skipped.
 
 Archiving into an existing archive of the same experiment merges: a trial archived before and not
-finished in this sweep directory is kept, so no finished result is ever dropped. Absolute paths of the
-sweep directory are written as `sweeps/<name>-<scale>` (the default storage), so that an archive names
-no machine's paths."""
+finished in this sweep directory is kept, so no finished result is ever dropped. The storage directory
+is written as `sweeps` (the default storage; `sweeps/<name>-<scale>/...` below it), so that an archive
+names no machine's paths."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import time
 from pathlib import Path
@@ -33,7 +34,8 @@ _RUN_FILES = ("config.json", "metrics.csv")
 
 
 def _portable(text: str, directory: Path) -> str:
-    return text.replace(str(directory), f"sweeps/{directory.name}")
+    # The storage directory (in commands such as `--storage /data/sweeps`) and every path under it.
+    return re.sub(re.escape(str(directory.parent)) + r"(?![\w.-])", "sweeps", text)
 
 
 def _copy_text(src: Path, dst: Path, directory: Path) -> None:
