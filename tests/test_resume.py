@@ -57,6 +57,18 @@ def test_resume_can_extend_the_time_budget(tmp_path):
     assert json.loads((run / "config.json").read_text())["config"]["max_minutes"] == 10.0
 
 
+@pytest.mark.parametrize("algo", ["sac", "dreamer"])
+def test_a_run_stopped_by_its_time_budget_is_reproduced_by_its_step_count(tmp_path, algo):
+    # What a sweep's report gives to reproduce a wall-clock-budgeted trial: the same command with the
+    # env steps it reached as total_steps and no time budget.
+    budget = 0.02 if algo == "sac" else 0.05  # minutes: stops mid-run on any machine this side of 10x
+    timed = train(tiny(tmp_path / "timed", algo, "primitives", total=10_000, max_minutes=budget))
+    reached = int(rows(timed)[-1]["env_steps"])
+    assert 0 < reached < 10_000
+    again = train(tiny(tmp_path / "again", algo, "primitives", total=reached))
+    assert without_wall_clock(rows(again)) == without_wall_clock(rows(timed))
+
+
 def test_cli_resume_without_total_steps_keeps_the_saved_target(tmp_path):
     run = train(tiny(tmp_path / "t", "sac", "primitives", total=40, max_minutes=1e-6))
     assert int(rows(run)[-1]["env_steps"]) < 40

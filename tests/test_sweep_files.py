@@ -285,6 +285,7 @@ def _fake_sweep(directory: Path, with_usage: bool) -> None:
             {"claim": "prims win", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
         ]
     )
+    data["base"]["max_minutes"] = 1.0
     exp = parse(data, "cpu")
     import yaml
 
@@ -334,6 +335,9 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     text = report.read_text()
     assert "| prims win |" in text and "| yes |" in text  # primitives 1.0 vs raw 0.0 on both tasks
     assert "raps sweep unit.yaml" in text and "raps train" in text
+    # Each finished, time-budgeted trial gets the step-budget command that reproduces it exactly.
+    exact = [line for line in text.splitlines() if line.startswith("raps train") and "-exact " in line]
+    assert len(exact) == 8 and all("--total-steps 20 " in c and "--max-minutes" not in c for c in exact)
     figures = {p.name for p in (tmp_path / "out").glob("*.png")}
     assert {
         "curves_env_steps.png",
@@ -385,3 +389,20 @@ def test_an_archive_writes_the_storage_as_sweeps_and_leaves_other_paths():
         _portable(text, directory)
         == '["--storage", "sweeps"] sweeps/exp-cpu/runs/a /data/store2/x /data/storey'
     )
+
+
+def test_the_exact_command_of_a_timed_trial_sets_its_reached_steps():
+    from raps.sweep.report import exact_command
+
+    command = ["raps", "train", "--total-steps", "10000000", "--max-minutes", "15.0", "--seed", "1"]
+    command += ["--run-dir", "sweeps/x-cpu/runs/t1", "--no-progress"]
+    assert exact_command(command, 12670) == [
+        "raps", "train", "--total-steps", "12670", "--seed", "1",
+        "--run-dir", "sweeps/x-cpu/runs/t1-exact", "--no-progress",
+    ]  # fmt: skip
+    assert exact_command(["raps", "train", "--max-minutes", "1"], 5) == [
+        "raps",
+        "train",
+        "--total-steps",
+        "5",
+    ]

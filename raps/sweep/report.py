@@ -337,7 +337,29 @@ def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     return out + [""]
 
 
-def _commands_section(sweep: dict) -> list[str]:
+def exact_command(command: list[str], env_steps: int) -> list[str]:
+    """A wall-clock-budgeted trial's command that reproduces its metrics.csv exactly (wall-clock aside):
+    the env steps it reached as `--total-steps` and no `--max-minutes`, into a new run directory beside
+    the trial's. A time budget stops a run at a step that depends on the machine; a step budget does not."""
+    out, i = [], 0
+    while i < len(command):
+        if command[i] == "--max-minutes":
+            i += 2
+            continue
+        out.append(command[i])
+        if command[i] == "--total-steps":
+            out.append(str(env_steps))
+            i += 1
+        elif command[i] == "--run-dir" and i + 1 < len(command):
+            out.append(command[i + 1] + "-exact")
+            i += 1
+        i += 1
+    if "--total-steps" not in out:
+        out += ["--total-steps", str(env_steps)]
+    return out
+
+
+def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     import shlex
 
     out = ["## Commands", ""]
@@ -345,7 +367,22 @@ def _commands_section(sweep: dict) -> list[str]:
         out.append(f"- `{inv.get('command') or '(programmatic)'}` ({inv.get('time', '')})")
     out += ["", "<details><summary>The raps train command of every trial</summary>", "", "```"]
     out += [shlex.join(spec["command"]) for spec in sweep["trials"].values()]
-    return out + ["```", "", "</details>", ""]
+    out += ["```", "", "</details>", ""]
+    timed = [
+        (r, sweep["trials"][r.id]["command"])
+        for r in records
+        if r.status == "done" and r.rows and "--max-minutes" in sweep["trials"][r.id]["command"]
+    ]
+    if timed:
+        out += [
+            "<details><summary>To reproduce a finished trial's metrics.csv exactly (wall-clock aside): its "
+            "command with the env steps it reached instead of the time budget</summary>",
+            "",
+            "```",
+        ]
+        out += [shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"])))) for r, c in timed]
+        out += ["```", "", "</details>", ""]
+    return out
 
 
 def _claims_section(directory: Path, sweep: dict, records: list[TrialRecord]) -> list[str]:
@@ -407,7 +444,7 @@ def write_report(directory: Path, out: Path | None = None) -> Path:
         lines.append(
             "\nNo primitive-usage figures: the runs log no `eval_usage_*` columns (or only raw control)."
         )
-    lines += [""] + _commands_section(sweep) + _machine_section(sweep, records)
+    lines += [""] + _commands_section(sweep, records) + _machine_section(sweep, records)
     report = out / "REPORT.md"
     report.write_text("\n".join(lines) + "\n")
     return report
