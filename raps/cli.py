@@ -75,6 +75,9 @@ class Sweep:
     """Continue a sweep: only unfinished trials run."""
     dry_run: bool = False
     """Validate, print the trials and their cost, exit."""
+    reuse: tuple[str, ...] = ()
+    """Sweep directories or archives (e.g. docs/results/kitchen-single/sweep) whose finished trials
+    stand in for this sweep's trials with the same train config instead of running them again."""
 
 
 @dataclass
@@ -174,6 +177,7 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
     for flag, value in (("--address", options.address), ("--max-concurrent", options.max_concurrent)):
         given += [flag, str(value)] if value is not None else []
     given += ["--storage", options.storage] + (["--resume"] if options.resume else [])
+    given += ["--reuse", *options.reuse] if options.reuse else []
     outcome = run_sweep(
         exp,
         SweepOptions(
@@ -182,6 +186,7 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
             max_concurrent=options.max_concurrent,
             resume=options.resume,
             command=shlex.join(["raps", "sweep", *given]),
+            reuse=tuple(Path(r) for r in options.reuse),
         ),
     )
     print(

@@ -293,7 +293,7 @@ def _fake_sweep(directory: Path, with_usage: bool) -> None:
     (directory / "experiment.yaml").write_text(yaml.safe_dump(data))
     trials = {}
     for i, t in enumerate(exp.trials()):
-        trials[t.id] = {"params": t.params, "command": t.command(directory / "runs" / t.id)}
+        trials[t.id] = {"params": t.params, "argv": t.argv, "command": t.command(directory / "runs" / t.id)}
         run, state = directory / "runs" / t.id, directory / "trials" / t.id
         run.mkdir(parents=True)
         state.mkdir(parents=True)
@@ -406,3 +406,36 @@ def test_the_exact_command_of_a_timed_trial_sets_its_reached_steps():
         "--total-steps",
         "5",
     ]
+
+
+def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_sweep(tmp_path):
+    from raps.sweep.archive import reuse_finished
+
+    source = tmp_path / "single"
+    _fake_sweep(source, with_usage=False)  # its trials: 2 tasks x {primitives, raw} x 2 seeds, done
+    data = _data(
+        base={"algo": "sac", "obs": "state", "total_steps": 20, "sac.batch_size": 16, "max_minutes": 1.0}
+    )
+    data["grid"] = {"task": ["metaworld-drawer-close", "metaworld-reach"], "dummy": ["3dof", "none"]}
+    exp = parse(data, "cpu")  # an ablation: the default 3-DOF dummy arm is the source's primitive cell
+    directory = tmp_path / "ablation"
+    (directory / "runs" / exp.trials()[0].id).mkdir(parents=True)  # an earlier attempt: set aside
+    reused = reuse_finished(directory, exp.trials(), [source])
+    assert set(reused) == {t.id for t in exp.trials() if t.params["dummy"] == "3dof"} and len(reused) == 4
+    src = json.loads((source / "sweep.json").read_text())["trials"]
+    for tid, origin in reused.items():
+        src_id = origin.split("/")[1]
+        assert src[src_id]["params"]["control"] == "primitives"
+        assert {k: v for k, v in src[src_id]["params"].items() if k != "control"} == {
+            k: v for k, v in next(t for t in exp.trials() if t.id == tid).params.items() if k != "dummy"
+        }
+        assert (directory / "runs" / tid / "metrics.csv").read_text() == (
+            source / "runs" / src_id / "metrics.csv"
+        ).read_text()
+        assert (directory / "trials" / tid / "done.json").exists()
+        assert (
+            json.loads((directory / "trials" / tid / "trial.json").read_text())["reused_from"]["trial"]
+            == src_id
+        )
+    assert len(list((directory / "runs").glob("*.before-reuse-*"))) == 1
+    assert reuse_finished(directory, exp.trials(), [source]) == {}  # done now: nothing more to take

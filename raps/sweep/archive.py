@@ -47,13 +47,14 @@ def _done_trials(directory: Path, sweep: dict) -> list[str]:
     return [t for t in sweep["trials"] if (directory / "trials" / t / trial_files.DONE).exists()]
 
 
-def _copy_trial(src_dir: Path, dst_dir: Path, tid: str, directory: Path) -> None:
+def _copy_trial(src_dir: Path, dst_dir: Path, tid: str, directory: Path, dst_id: str | None = None) -> None:
+    dst_id = dst_id or tid
     for name in _TRIAL_FILES:
-        _copy_text(src_dir / "trials" / tid / name, dst_dir / "trials" / tid / name, directory)
+        _copy_text(src_dir / "trials" / tid / name, dst_dir / "trials" / dst_id / name, directory)
     run = src_dir / "runs" / tid
     for path in [run / n for n in _RUN_FILES] + sorted(run.glob("eval_*.json")):
         if path.exists():
-            _copy_text(path, dst_dir / "runs" / tid / path.name, directory)
+            _copy_text(path, dst_dir / "runs" / dst_id / path.name, directory)
 
 
 def archive_sweep(directory: Path, out: Path) -> Path:
@@ -100,3 +101,54 @@ def archive_sweep(directory: Path, out: Path) -> Path:
     else:
         building.rename(target)
     return target
+
+
+def _source_configs(source: Path) -> dict[str, tuple]:
+    """Finished trials of a sweep directory or archive: trial id -> (train config, evaluations)."""
+    from raps.sweep import fields
+
+    sweep = trial_files.read_json(source / "sweep.json")
+    if sweep is None:
+        raise ValueError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
+    out = {}
+    for tid in _done_trials(source, sweep):
+        spec = sweep["trials"][tid]
+        out[tid] = (fields.parse_argv(spec["argv"]), spec.get("evaluations", []))
+    return out
+
+
+def reuse_finished(directory: Path, trials: list, sources: list[Path]) -> dict[str, str]:
+    """Copy in, as done, each trial of this sweep that is not done yet and whose train config and
+    evaluations equal a finished trial's in one of `sources` (sweep directories or archives), so that
+    the same run is never trained twice across experiments (e.g. an ablation's default arm, which is
+    the single-task sweep's primitive cell). Only the records and metrics are copied, not checkpoints.
+    Returns {trial id: "<source sweep>/<source trial id>"}."""
+    import dataclasses
+
+    from raps.sweep import fields
+
+    directory = Path(directory)
+    pending = [t for t in trials if not (directory / "trials" / t.id / trial_files.DONE).exists()]
+    reused: dict[str, str] = {}
+    for source in map(Path, sources):
+        source = source.resolve()
+        if not pending:
+            break
+        finished = _source_configs(source)
+        for trial in list(pending):
+            config = fields.build_config(trial.overrides)
+            wanted = [dataclasses.asdict(e) for e in trial.evaluations]
+            match = next((t for t, (c, e) in finished.items() if c == config and e == wanted), None)
+            if match is None:
+                continue
+            state, run = directory / "trials" / trial.id, directory / "runs" / trial.id
+            for path in (state, run):  # an earlier attempt of this sweep: set aside, never deleted
+                if path.exists():
+                    path.rename(path.with_name(f"{path.name}.before-reuse-{int(time.time())}"))
+            _copy_trial(source, directory, match, source, dst_id=trial.id)
+            info = trial_files.read_json(state / trial_files.TRIAL, {}) or {}
+            info.update({"id": trial.id, "reused_from": {"sweep": source.name, "trial": match}})
+            trial_files.write_json(state / trial_files.TRIAL, info)
+            reused[trial.id] = f"{source.name}/{match}"
+            pending.remove(trial)
+    return reused

@@ -56,6 +56,9 @@ class SweepOptions:
     """Ray Tune's console output: 0 silent, 1 status table, 2 every result."""
     command: str = ""
     """The command line that started the sweep (recorded in sweep.json and the report)."""
+    reuse: tuple[Path, ...] = ()
+    """Sweep directories or archives whose finished trials stand in for this sweep's trials with the
+    same train config (`raps.sweep.archive.reuse_finished`)."""
 
 
 @dataclass
@@ -335,6 +338,9 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
     trials = exp.trials()  # validated before Ray starts
     directory = sweep_directory(exp, options.storage)
     _check_directory(directory, exp, options)
+    for source in options.reuse:
+        if not (Path(source) / "sweep.json").is_file():
+            raise SweepError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
     cluster = connect(options)
     created = not directory.exists()
     try:
@@ -349,6 +355,11 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
             if created:
                 shutil.rmtree(directory, ignore_errors=True)
             raise
+        if options.reuse:
+            from raps.sweep.archive import reuse_finished
+
+            for tid, source in reuse_finished(directory, trials, list(options.reuse)).items():
+                print(f"reused {source} as {tid}")
         try:
             _fit(directory, exp, trials, options)
         finally:
