@@ -50,6 +50,12 @@ scales:
         set: {eval_every: 5000, log_every: 2800}
       - if: {control: dmp}
         set: {eval_every: 1000, log_every: 560}
+      # drawer-close as in metaworld-six (one placement, raw rows per 5 episodes), so that
+      # `raps sweep --reuse docs/results/metaworld-six/sweep` takes its primitive and raw trials.
+      - if: {task: metaworld-drawer-close}
+        set: {task_seed: 42}
+      - if: {task: metaworld-drawer-close, control: raw}
+        set: {log_every: 2500}
     resources: {cpus: 1}
   full:
     # From 64x64 pixels, SAC (RAD's encoder) with the original code's raw budget (1M) for the low-level
