@@ -11,6 +11,13 @@ def test_fifty_tasks():
     assert len(TASKS) == 50
 
 
+def test_task_list_is_metaworlds_own():
+    # The names are data (no Meta-World import at `import raps`); they must stay Meta-World's MT50.
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    assert TASKS == sorted(f"metaworld-{name.removesuffix('-v3')}" for name in ALL_V3_ENVIRONMENTS)
+
+
 @pytest.mark.parametrize("task", TASKS)
 def test_task_resets_and_steps(task):
     env = raps.make(task, obs="state", seed=1)

@@ -243,10 +243,12 @@ def test_imports_run_one_way():
 
 
 def test_configs_import_without_torch():
+    # Nor Meta-World's 50 env modules: `import raps` lists task names from data (see benchmarks: import time).
     code = (
         "import sys, raps.train, raps.agents.sb3, raps.agents.sb3.options, raps.runs\n"
         "cfg = raps.train.TrainConfig()\n"
-        "print(sorted(m for m in ('torch', 'stable_baselines3', 'tensorboard') if m in sys.modules))"
+        "heavy = ('torch', 'stable_baselines3', 'tensorboard', 'metaworld', 'robosuite', 'ray', 'scipy')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -53,8 +53,24 @@ def _env_classes() -> dict[str, type]:
     return {name.removesuffix("-v3"): cls for name, cls in ALL_V3_ENVIRONMENTS.items()}
 
 
+#: Meta-World v3's 50 tasks (MT50), as data so that listing them (`raps.list_tasks`, registering the
+#: Gymnasium ids at `import raps`) does not import Meta-World's 50 env modules (~0.4 s); a test keeps it
+#: equal to Meta-World's own `ALL_V3_ENVIRONMENTS`.
+TASK_NAMES = (
+    "assembly", "basketball", "bin-picking", "box-close", "button-press", "button-press-topdown",
+    "button-press-topdown-wall", "button-press-wall", "coffee-button", "coffee-pull", "coffee-push",
+    "dial-turn", "disassemble", "door-close", "door-lock", "door-open", "door-unlock", "drawer-close",
+    "drawer-open", "faucet-close", "faucet-open", "hammer", "hand-insert", "handle-press",
+    "handle-press-side", "handle-pull", "handle-pull-side", "lever-pull", "peg-insert-side",
+    "peg-unplug-side", "pick-out-of-hole", "pick-place", "pick-place-wall", "plate-slide",
+    "plate-slide-back", "plate-slide-back-side", "plate-slide-side", "push", "push-back", "push-wall",
+    "reach", "reach-wall", "shelf-place", "soccer", "stick-pull", "stick-push", "sweep", "sweep-into",
+    "window-close", "window-open",
+)  # fmt: skip
+
+
 def task_names() -> list[str]:
-    return sorted(_env_classes())
+    return list(TASK_NAMES)
 
 
 def sawyer_arm_config(env) -> MocapArmConfig:
