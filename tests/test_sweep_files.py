@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -351,6 +352,44 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert ("No primitive-usage figures" in text) != with_usage
     rows = list(csv.DictReader(open(tmp_path / "s" / "results.csv")))
     assert len(rows) == 16 and {r["status"] for r in rows} == {"done"}
+
+
+def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path):
+    from raps.sweep.report import write_report
+
+    _fake_sweep(tmp_path / "s", with_usage=False)
+    out = tmp_path / "out"
+    out.mkdir()
+    reading = "# Reading it\n\nPrimitives win here.\n\n## Why\n\n```\n# a shell comment\n```\n"
+    (out / "READING.md").write_text(reading)
+    text = write_report(tmp_path / "s", out).read_text()
+    assert "## Reading (written by hand: READING.md)" in text and "Primitives win here." in text
+    # Its headings go one level down, its title goes, and a code block stays as written.
+    assert "### Why" in text and "# Reading it" not in text and "\n# a shell comment\n" in text
+    assert text.index("## Reading") < text.index("## Trials")
+    write_report(tmp_path / "s", out)
+    assert (out / "READING.md").read_text() == reading
+    # Without one, no reading section.
+    assert "## Reading" not in write_report(tmp_path / "s", tmp_path / "bare").read_text()
+
+
+def test_committed_sweep_archives_are_not_git_ignored():
+    # An ignore rule for run directories once matched the archives' runs/ too, and a sweep continued from
+    # the committed archive lost its first trials' metrics.
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    paths = [
+        "docs/results/some-sweep/sweep/runs/trial_s0_0123abcd/metrics.csv",
+        "docs/results/some-sweep/sweep/runs/trial_s0_0123abcd/config.json",
+        "docs/results/some-sweep/sweep/trials/trial_s0_0123abcd/done.json",
+        "docs/results/some-sweep/sweep/sweep.json",
+    ]
+    out = subprocess.run(["git", "check-ignore", *paths], cwd=root, capture_output=True, text=True)
+    assert out.returncode == 1 and out.stdout == "", f"ignored by .gitignore: {out.stdout}"
+    # ... while a user's own runs/ and sweeps/ stay out of git.
+    ignored = subprocess.run(["git", "check-ignore", "runs/x/metrics.csv", "sweeps/x/sweep.json"], cwd=root)
+    assert ignored.returncode == 0
 
 
 def test_results_rows_copy_each_trials_metrics(tmp_path):

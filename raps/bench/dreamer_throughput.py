@@ -62,6 +62,23 @@ def _batch(obs: str, b: int, t: int, a_dim: int, obs_dim: int = 39) -> dict:
     }
 
 
+def _table(results: dict) -> list[str]:
+    lines = [
+        "| batch | world-model update (s) | sequences/s | frames/s | behaviour update (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        beh_s = "-" if np.isnan(r["behaviour_s"]) else f"{r['behaviour_s']:.2f}"
+        lines.append(
+            f"| {name} | {r['world_model_s']:.2f} | {r['sequences_per_s']:.1f} | {r['frames_per_s']:.0f} | "
+            f"{beh_s} |"
+        )
+    for name, r in results.items():
+        if "speedup" in r:
+            lines.append(f"- {name}: world-model update before / after = **{r['speedup']:.2f}x**")
+    return lines
+
+
 def run(
     obs: str = "pixels",
     repeats: int = 3,
@@ -104,19 +121,7 @@ def run(
         if compare:
             before = results[f"{name}, before"]["world_model_s"]
             results[name]["speedup"] = before / results[name]["world_model_s"]
-    lines = [
-        "| batch | world-model update (s) | sequences/s | frames/s | behaviour update (s) |",
-        "|---|---|---|---|---|",
-    ]
-    for name, r in results.items():
-        beh_s = "-" if np.isnan(r["behaviour_s"]) else f"{r['behaviour_s']:.2f}"
-        lines.append(
-            f"| {name} | {r['world_model_s']:.2f} | {r['sequences_per_s']:.1f} | {r['frames_per_s']:.0f} | "
-            f"{beh_s} |"
-        )
-    for name, r in results.items():
-        if "speedup" in r:
-            lines.append(f"- {name}: world-model update before / after = **{r['speedup']:.2f}x**")
+    lines = _table(results)
     threads = torch.get_num_threads()
     lines.append(f"- torch {torch.__version__}, {threads} threads, obs={obs}, median of {repeats}")
     if write:

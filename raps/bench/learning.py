@@ -72,6 +72,56 @@ def _check_train_args(train_args: tuple[str, ...]) -> None:
             )
 
 
+def _sweep_name(reward: str, task_seed: int | None, flag_tag: str) -> str:
+    """Reward, placement and extra training flags name the sweep, so runs of other settings stay apart."""
+    name = "learning" + (f"-{reward}" if reward != "sparse" else "")
+    name += "" if task_seed is None else f"-t{task_seed}"
+    return name + (f"-{flag_tag}" if flag_tag else "")
+
+
+def _summary_table(runs: dict) -> tuple[list[str], dict]:
+    lines = [
+        "| task | control | seed | env steps | updates | final eval success | eval success >= 0.9 at (min) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    summary = {}
+    for (task, control, seed), path in runs.items():
+        metrics = load_metrics(path)
+        rows = [r for r in metrics if r["eval_success"] != ""]
+        hit = next((float(r["wall_time"]) / 60 for r in rows if float(r["eval_success"]) >= 0.9), None)
+        final = float(rows[-1]["eval_success"]) if rows else float("nan")
+        last = metrics[-1]
+        summary[(task, control, seed)] = (final, hit)
+        lines.append(
+            f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
+            f"{'-' if hit is None else f'{hit:.1f}'} |"
+        )
+    return lines, summary
+
+
+def _train(data: dict, parallel: int, out: Path) -> dict:
+    """Run the benchmark's sweep; (task, control, seed) -> run directory."""
+    import yaml
+
+    from raps.sweep.experiment import parse
+    from raps.sweep.runner import SweepOptions, run_sweep
+
+    exp = parse(data, "cpu", source=yaml.safe_dump(data, sort_keys=False), where="raps bench learning")
+    options = SweepOptions(
+        storage=out, max_concurrent=parallel, replace=True, verbose=1, command="raps bench learning"
+    )
+    outcome = run_sweep(exp, options)
+    if outcome.failed or outcome.unfinished:
+        raise RuntimeError(
+            f"{len(outcome.failed) + len(outcome.unfinished)} training run(s) failed (logs in "
+            f"{outcome.directory / 'trials'}): {outcome.failed or outcome.unfinished}"
+        )
+    return {
+        (t.params["task"], t.params["control"], t.params["seed"]): outcome.directory / "runs" / t.id
+        for t in exp.trials()
+    }
+
+
 def run(
     tasks=("metaworld-drawer-close", "metaworld-sweep-into"),
     seeds=(0, 1, 2),
@@ -83,54 +133,13 @@ def run(
     task_seed: int | None = None,
     train_args: tuple[str, ...] = (),
 ) -> dict:
-    import yaml
-
-    from raps.sweep.experiment import parse
-    from raps.sweep.runner import SweepOptions, run_sweep
-
     # Every run is checked before the first one starts (the sweep validates all trials up front).
     tasks, train_args = tuple(t.strip() for t in tasks), tuple(train_args)
     _check_train_args(train_args)
-    # Extra training flags (e.g. --sac.her) name the sweep, so that runs with other flags stay apart.
     flag_tag = re.sub(r"[^A-Za-z0-9.]+", "-", " ".join(train_args)).strip("-")
-    name = (
-        "learning"
-        + (f"-{reward}" if reward != "sparse" else "")
-        + ("" if task_seed is None else f"-t{task_seed}")
-    )
-    name += f"-{flag_tag}" if flag_tag else ""
-    data = _data(tasks, seeds, minutes, reward, task_seed, train_args, name)
-    exp = parse(data, "cpu", source=yaml.safe_dump(data, sort_keys=False), where="raps bench learning")
-    outcome = run_sweep(
-        exp,
-        SweepOptions(
-            storage=out, max_concurrent=parallel, replace=True, verbose=1, command="raps bench learning"
-        ),
-    )
-    if outcome.failed or outcome.unfinished:
-        raise RuntimeError(
-            f"{len(outcome.failed) + len(outcome.unfinished)} training run(s) failed (logs in "
-            f"{outcome.directory / 'trials'}): {outcome.failed or outcome.unfinished}"
-        )
-    runs = {
-        (t.params["task"], t.params["control"], t.params["seed"]): outcome.directory / "runs" / t.id
-        for t in exp.trials()
-    }
-    lines = [
-        "| task | control | seed | env steps | updates | final eval success | eval success >= 0.9 at (min) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    summary = {}
-    for (task, control, seed), path in runs.items():
-        rows = [r for r in load_metrics(path) if r["eval_success"] != ""]
-        hit = next((float(r["wall_time"]) / 60 for r in rows if float(r["eval_success"]) >= 0.9), None)
-        final = float(rows[-1]["eval_success"]) if rows else float("nan")
-        last = load_metrics(path)[-1]
-        summary[(task, control, seed)] = (final, hit)
-        lines.append(
-            f"| {task} | {control} | {seed} | {last['env_steps']} | {last['updates']} | {final:.2f} | "
-            f"{'-' if hit is None else f'{hit:.1f}'} |"
-        )
+    name = _sweep_name(reward, task_seed, flag_tag)
+    runs = _train(_data(tasks, seeds, minutes, reward, task_seed, train_args, name), parallel, out)
+    lines, summary = _summary_table(runs)
     tag = ("" if reward == "sparse" else f"_{reward}") + ("" if task_seed is None else f"_t{task_seed}")
     tag += f"_{flag_tag.replace('.', '_').replace('-', '_')}" if flag_tag else ""
     placement = "" if task_seed is None else f", placement of task seed {task_seed}"

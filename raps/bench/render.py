@@ -23,16 +23,8 @@ def _fps(render, data, seconds: float) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def run(
-    task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float = 3.0, write: bool = True
-) -> dict:
-    env = raps.make(task_id, obs="state")
-    task = env.unwrapped.task
-    camera = task.defaults.camera
-    # The baseline renders an untouched copy of the model as loaded (a state env never creates a
-    # renderer, so its visual settings are still the model's own), from the same free camera.
-    baseline_model = copy.deepcopy(task.model)
-    baseline = mujoco.Renderer(baseline_model, size, size)
+def _default_render(baseline: mujoco.Renderer, camera):
+    """MuJoCo's Renderer from the suite's free camera."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (
@@ -46,6 +38,41 @@ def run(
         baseline.update_scene(data, camera=cam)
         return baseline.render()
 
+    return render_default
+
+
+def _report(task_id, size, vis, detail, default_fps, fast_fps, full_detail_fps) -> None:
+    append_report(
+        f"Rendering {size}x{size} ({task_id})",
+        f"raps bench render --task {task_id}",
+        [
+            f"- MuJoCo Renderer, model defaults ({vis.global_.offwidth}x{vis.global_.offheight} buffer, "
+            f"{vis.quality.offsamples}x MSAA, {vis.quality.shadowsize} shadow map): "
+            f"{default_fps:.1f} frames/s",
+            f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections{_detail_text(detail)}): "
+            f"{fast_fps:.1f} frames/s",
+            *(
+                [f"- same settings with the full geometry: {full_detail_fps:.1f} frames/s"]
+                if full_detail_fps is not None
+                else []
+            ),
+            f"- speed-up: **{fast_fps / default_fps:.1f}x** (targets >= 10x and >= 80 frames/s)",
+        ],
+    )
+
+
+def run(
+    task_id: str = "metaworld-drawer-close", size: int = 64, seconds: float = 3.0, write: bool = True
+) -> dict:
+    env = raps.make(task_id, obs="state")
+    task = env.unwrapped.task
+    camera = task.defaults.camera
+    # The baseline renders an untouched copy of the model as loaded (a state env never creates a
+    # renderer, so its visual settings are still the model's own), from the same free camera.
+    baseline_model = copy.deepcopy(task.model)
+    baseline = mujoco.Renderer(baseline_model, size, size)
+    render_default = _default_render(baseline, camera)
+
     detail = task.defaults.geometry_detail
     fast = FastRenderer(task.model, size, size, camera, detail=detail)
     # Where the suite simplifies geometry, also show what the cheap settings alone give.
@@ -57,24 +84,7 @@ def run(
     default_fps = 0.5 * (default_fps + _fps(render_default, task.data, seconds))  # bracket the fast run
     speedup = fast_fps / default_fps
     if write:
-        vis = baseline_model.vis
-        append_report(
-            f"Rendering {size}x{size} ({task_id})",
-            f"raps bench render --task {task_id}",
-            [
-                f"- MuJoCo Renderer, model defaults ({vis.global_.offwidth}x{vis.global_.offheight} buffer, "
-                f"{vis.quality.offsamples}x MSAA, {vis.quality.shadowsize} shadow map): "
-                f"{default_fps:.1f} frames/s",
-                f"- raps FastRenderer (buffer = frame, no MSAA/shadows/reflections{_detail_text(detail)}): "
-                f"{fast_fps:.1f} frames/s",
-                *(
-                    [f"- same settings with the full geometry: {full_detail_fps:.1f} frames/s"]
-                    if full_detail_fps is not None
-                    else []
-                ),
-                f"- speed-up: **{speedup:.1f}x** (targets >= 10x and >= 80 frames/s)",
-            ],
-        )
+        _report(task_id, size, baseline_model.vis, detail, default_fps, fast_fps, full_detail_fps)
     for renderer in (baseline, fast, full_detail):
         if renderer is not None:
             renderer.close()
