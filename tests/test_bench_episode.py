@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from raps.bench.episode import (
+from raps.bench.episode import suite_protocol
+from raps.bench.latency import (
     PAPER_CONTROL_PERIOD_S,
     PAPER_PER_DECISION_S,
     PAPER_PRIMITIVE_EPISODE_S,
@@ -22,7 +23,6 @@ from raps.bench.episode import (
     round_trip_for_speedup,
     speedup,
     speedup_table,
-    suite_protocol,
 )
 
 PAPER_RATIO = PAPER_RAW_EPISODE_S / PAPER_PRIMITIVE_EPISODE_S

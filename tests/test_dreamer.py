@@ -11,8 +11,8 @@ from torch.distributions import Categorical, Normal
 import raps
 from raps.agents.config import Derived
 from raps.agents.dreamer import trainer
+from raps.agents.dreamer.actors import ContinuousActor, HybridActor, TruncatedNormal
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig, primitive_batch
-from raps.agents.dreamer.networks import ContinuousActor, HybridActor, TruncatedNormal
 from raps.agents.dreamer.trainer import EpisodeReplay, run_episode
 from raps.bench import dreamer_throughput
 

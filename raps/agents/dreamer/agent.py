@@ -15,16 +15,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from raps.agents.dreamer.actors import ContinuousActor, HybridActor
 from raps.agents.dreamer.config import DreamerConfig, primitive_batch
-from raps.agents.dreamer.networks import (
-    RSSM,
-    ContinuousActor,
-    ConvDecoder,
-    ConvEncoder,
-    HybridActor,
-    kl_balanced,
-    mlp,
-)
+from raps.agents.dreamer.networks import RSSM, ConvDecoder, ConvEncoder, kl_balanced, mlp
 
 # DreamerConfig and primitive_batch live in the torch-free config module; imported from here as well.
 __all__ = ["Dreamer", "DreamerConfig", "primitive_batch"]

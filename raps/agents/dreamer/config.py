@@ -7,7 +7,7 @@ from typing import Literal
 
 import numpy as np
 
-#: Actor distributions over raw actions (see `raps.agents.dreamer.networks.ContinuousActor`).
+#: Actor distributions over raw actions (see `raps.agents.dreamer.actors.ContinuousActor`).
 RAW_ACTOR_DISTS = ("trunc_normal", "tanh_normal")
 
 PAPER_BATCH_TRANSITIONS = 2500
