@@ -170,7 +170,7 @@ def test_vector_env_runs_primitive_episodes(task, mode):
         run_episode(envs, ARGS_SIZE[task, "primitives"], multitask="multitask" in task)
 
 
-@pytest.mark.parametrize("mode", ["SyncVectorEnv", "make_vec-async"])
+@pytest.mark.parametrize("mode", MODES)
 def test_vector_env_runs_robosuite_primitive_episodes(mode):
     with closing(build_vector_env(mode, "robosuite-lift", 2)) as envs:
         run_episode(envs, ARGS_SIZE["robosuite-lift", "primitives"])
@@ -184,6 +184,7 @@ def test_vector_env_runs_robosuite_primitive_episodes(mode):
         ("kitchen-microwave", "raw", "SyncVectorEnv", 40),
         ("kitchen-microwave", "joint_velocity", "make_vec-async", 40),
         ("robosuite-lift", "raw", "SyncVectorEnv", 20),
+        ("robosuite-lift", "raw", "AsyncVectorEnv", 20),
     ],
 )
 def test_vector_env_runs_low_level_episodes(task, control, mode, horizon):
