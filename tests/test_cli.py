@@ -174,3 +174,29 @@ def test_sweep_dry_run_prints_the_trials_and_their_cost(capsys):
     pytest.importorskip("yaml")
     assert main(["sweep", str(EXPERIMENTS / "metaworld-six.yaml"), "--scale", "cpu", "--dry-run"]) == 0
     assert "experiment metaworld-six, scale cpu: 36 trials" in capsys.readouterr().out
+
+
+def test_contact_sheet_names_each_task_and_its_success(tmp_path):
+    import numpy as np
+
+    from raps.demo import SHEET_COLUMNS, _contact_sheet
+
+    gray = np.full((64, 64, 3), 128, np.uint8)
+    rows = [
+        ("metaworld-drawer-close", True, [gray] * 3),
+        ("kitchen-kettle", False, [gray] * (SHEET_COLUMNS + 2)),
+    ]
+    _contact_sheet(rows, tmp_path / "sheet.png")
+    sheet = imageio.imread(tmp_path / "sheet.png")[..., :3].astype(int)
+    height, width = sheet.shape[:2]
+    line = height // 3  # kitchen-kettle wraps onto a second line
+    label_column = sheet[:, : int(width * 2.6 / (2.6 + SHEET_COLUMNS * 1.1)) - 4]
+    r, g, b = (label_column[..., i] for i in range(3))
+    dark = label_column.max(axis=-1) < 80  # the task name, in black
+    green = (g > r + 40) & (g > b + 40)  # "success"
+    red = (r > g + 60) & (r > b + 60)  # "failed"
+    first, second, wrapped = (slice(k * line, (k + 1) * line) for k in range(3))
+    assert dark[first].any() and green[first].any() and not red[first].any()
+    assert dark[second].any() and red[second].any() and not green[second].any()
+    # The wrapped line of a long episode carries no second label.
+    assert not dark[wrapped].any() and not red[wrapped].any()
