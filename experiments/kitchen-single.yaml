@@ -9,8 +9,10 @@ base:
 grid:
   task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle, kitchen-hinge-cabinet,
          kitchen-top-left-burner, kitchen-bottom-left-burner, kitchen-light-switch]
-  control: [primitives, raw]
+  # Seed before control: trials run in grid order, so each seed's primitive and raw runs go side by
+  # side (two at a time on a 2-core machine) and share its load.
   seed: [0, 1, 2]
+  control: [primitives, raw]
 max_failures: 1
 claims:
   - claim: RAPS solves the Kitchen subtasks (final eval success >= 0.5 on most of them; Figs. 3 and 5)
