@@ -134,3 +134,12 @@ def test_suite_protocol_of_metaworld():
         decisions=5, low_level_per_decision=410.0, raw_steps=500, low_level_per_raw_step=5.0
     )
     assert low_level_step_s == pytest.approx(0.0025)
+
+
+def test_import_time_benchmark_reports_no_heavy_package_for_the_configs():
+    from raps.bench import imports
+
+    result = imports.run(modules=("raps.train",), repeats=1, write=False)
+    assert result["raps.train"]["heavy"] == [] and result["raps.train"]["import_s"] > 0
+    # It does see a heavy import where there is one.
+    assert "metaworld" in imports.heavy_imports("metaworld.env_dict")

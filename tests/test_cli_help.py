@@ -16,7 +16,7 @@ DOCUMENTED_COMMANDS = ("train", "eval", "plot", "bench", "tasks", "demo", "sweep
 DOCUMENTED_BENCHMARKS = (
     "overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput",
     "robosuite-overhead", "robosuite-episode", "robosuite-scripted", "sweep-overhead", "skills-overhead",
-    "all",
+    "import-time", "all",
 )  # fmt: skip
 
 
@@ -66,6 +66,7 @@ HELP_FLAGS = {
     ("bench", "robosuite-scripted"): ["--task", "--robot", "--seeds"],
     ("bench", "sweep-overhead"): ["--task", "--steps"],
     ("bench", "skills-overhead"): ["--task"],
+    ("bench", "import-time"): ["--repeats"],
     ("bench", "all"): ["--task", "--success-check-every"],
 }
 

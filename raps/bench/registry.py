@@ -196,6 +196,18 @@ class SkillsOverhead:
         skills_overhead.run(_task_list(self.task))
 
 
+@dataclass
+class ImportTime:
+    repeats: int = 7
+    """Fresh interpreters per module (median)."""
+
+    def run(self) -> None:
+        from raps.bench import imports
+
+        _check_positive("repeats", self.repeats)
+        imports.run(repeats=self.repeats)
+
+
 #: What `raps bench all` runs: the benchmarks that take minutes, not hours.
 QUICK = ("overhead", "render", "episode", "stop-tolerance")
 
@@ -247,6 +259,9 @@ BENCHMARKS: dict[str, Benchmark] = {
     ),
     "skills-overhead": Benchmark(
         SkillsOverhead, "time per low-level step of the VICES and DMP baselines vs raw control"
+    ),
+    "import-time": Benchmark(
+        ImportTime, "wall-clock of importing raps, raps.train and raps.cli, and the heavy packages each loads"
     ),
     "all": Benchmark(All, f"the quick set, one after the other: {', '.join(QUICK)}"),
 }
