@@ -216,9 +216,11 @@ def test_summary_averages_over_seeds_and_counts_failures():
         _record("a", {"task": "t", "seed": 0}, _rows([0.0, 1.0])),
         _record("b", {"task": "t", "seed": 1}, _rows([0.5, 0.5])),
         _record("c", {"task": "t", "seed": 2}, _rows([0.0]), status="failed"),
+        _record("d", {"task": "t", "seed": 3}, [], status="pending"),
     ]
     _, (row,) = summary_rows(sweep, records)
-    assert (row["trials"], row["failures"]) == (3, 1)
+    # A pending trial of a sweep in progress is neither finished nor failed.
+    assert (row["trials"], row["finished"], row["failures"]) == (4, 2, 1)
     assert float(row["final_success_mean"]) == 0.75
     assert float(row["final_success_std"]) == pytest.approx(math.sqrt(0.125))
     assert row["reached_0.5"] == "2/2" and float(row["env_steps_to_0.5_mean"]) == 15.0

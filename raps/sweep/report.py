@@ -42,7 +42,15 @@ def _pm(row: dict, name: str) -> str:
 def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     columns, rows = tables.summary_rows(sweep, records)
     cell_axes = columns[: columns.index("trials")]
-    head = [*cell_axes, "seeds", "failures", "final success", "best success", "env steps to 0.5", "to 0.9"]
+    head = [
+        *cell_axes,
+        "seeds done",
+        "failures",
+        "final success",
+        "best success",
+        "env steps to 0.5",
+        "to 0.9",
+    ]
     body = []
     for r in rows:
         reach = []
@@ -54,7 +62,7 @@ def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
         body.append(
             [
                 *(r[a] for a in cell_axes),
-                r["trials"],
+                f"{r['finished']}/{r['trials']}",
                 r["failures"],
                 _pm(r, "final_success"),
                 _pm(r, "best_success"),

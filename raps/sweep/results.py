@@ -186,7 +186,7 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
     for record in records:
         cells.setdefault(cell_key(record.params, cell_axes), []).append(record)
     eval_names = sorted({n for r in records for n in r.evaluations})
-    columns = [*cell_axes, "trials", "failures", "final_success_mean", "final_success_std"]
+    columns = [*cell_axes, "trials", "finished", "failures", "final_success_mean", "final_success_std"]
     columns += ["best_success_mean", "best_success_std"]
     for thr in THRESHOLDS:
         columns.append(f"reached_{thr}")
@@ -202,6 +202,7 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
         row = dict(zip(cell_axes, key))
         # Pending and unfinished trials of a sweep in progress are not failures.
         row["trials"], row["failures"] = len(members), sum(r.status == "failed" for r in members)
+        row["finished"] = len(finished)
         for name in ("final_success", "best_success"):
             _put(row, name, [m[name] for m in metrics if name in m])
         for thr in THRESHOLDS:
