@@ -188,6 +188,8 @@ def _reading_section(out: Path) -> list[str]:
     text = path.read_text().strip().splitlines()
     if text and text[0].startswith("# "):
         text = text[1:]
+    while text and not text[0].strip():
+        text = text[1:]
     body, fenced = [], False
     for line in text:
         fenced ^= line.startswith("```")
