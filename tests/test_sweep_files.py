@@ -189,6 +189,15 @@ def test_an_experiment_file_expands_into_valid_trials_with_a_cost():
     assert "9.0 trial-hours" in text  # 36 runs of 15 minutes
 
 
+def test_a_trial_without_a_measured_rate_is_bounded_by_its_time_budget():
+    from raps.sweep.cost import trial_cost
+
+    exp = load(Path(__file__).resolve().parents[1] / "experiments" / "kitchen-joint-velocity.yaml", "cpu")
+    costs = [trial_cost(t) for t in exp.trials()]
+    assert len(costs) == 2 and all(c.seconds == 15 * 60 for c in costs)
+    assert all("no measured rate for sac joint_velocity state: its time budget" in c.source for c in costs)
+
+
 def _record(tid, params, rows, status="done", evaluations=None):
     return TrialRecord(tid, params, status, rows=rows, evaluations=evaluations or {})
 

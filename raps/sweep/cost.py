@@ -123,8 +123,12 @@ def trial_cost(trial: Trial) -> TrialCost:
         f" or {cfg.max_minutes:g} min" if cfg.max_minutes is not None else ""
     )
     if rate is None:
+        unknown = f"no measured rate for {cfg.algo} {cfg.control} {cfg.obs}"
+        if cfg.max_minutes is None:
+            return TrialCost(trial, cfg.total_steps, None, budget, unknown)
+        # The time budget still bounds it (a trial stops at whichever budget it meets first).
         return TrialCost(
-            trial, cfg.total_steps, None, budget, f"no measured rate for {cfg.algo} {cfg.control} {cfg.obs}"
+            trial, cfg.total_steps, 60.0 * cfg.max_minutes, budget, f"{unknown}: its time budget"
         )
     seconds = cfg.total_steps / rate.steps_per_s
     if cfg.max_minutes is not None:
