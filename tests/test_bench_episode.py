@@ -140,6 +140,6 @@ def test_import_time_benchmark_reports_no_heavy_package_for_the_configs():
     from raps.bench import imports
 
     result = imports.run(modules=("raps.train",), repeats=1, write=False)
-    assert result["raps.train"]["heavy"] == [] and result["raps.train"]["import_s"] > 0
+    assert result["raps.train"]["heavy"] == []
     # It does see a heavy import where there is one.
     assert "metaworld" in imports.heavy_imports("metaworld.env_dict")

@@ -371,17 +371,26 @@ def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path):
     _fake_sweep(tmp_path / "s", with_usage=False)
     out = tmp_path / "out"
     out.mkdir()
-    reading = "# Reading it\n\nPrimitives win here.\n\n## Why\n\n```\n# a shell comment\n```\n"
+    reading = (
+        "# Reading it\n\nPrimitives win here.\n\n## Why\n\n```\n# a shell comment\n```\n"
+        "~~~~\n# tilde fence\n```\n# still code\n~~~~\n#42 is a seed, not a heading\n###### h6\n"
+    )
     (out / "READING.md").write_text(reading)
     text = write_report(tmp_path / "s", out).read_text()
     assert "## Reading (written by hand: READING.md)" in text and "Primitives win here." in text
-    # Its headings go one level down, its title goes, and a code block stays as written.
+    # Its headings go one level down, its title goes, and code blocks (either fence) stay as written.
     assert "### Why" in text and "# Reading it" not in text and "\n# a shell comment\n" in text
+    assert "\n# tilde fence\n" in text and "\n# still code\n" in text
+    assert "\n#42 is a seed, not a heading\n" in text and "\n###### h6\n" in text
+    # The summary table beside the report is the sweep's current one.
+    assert (out / "summary.csv").read_text() == (tmp_path / "s" / "summary.csv").read_text()
     assert text.index("## Reading") < text.index("## Trials")
     write_report(tmp_path / "s", out)
     assert (out / "READING.md").read_text() == reading
-    # Without one, no reading section.
+    # Without one, or with only a title, no reading section.
     assert "## Reading" not in write_report(tmp_path / "s", tmp_path / "bare").read_text()
+    (out / "READING.md").write_text("# Only a title\n\n")
+    assert "## Reading" not in write_report(tmp_path / "s", out).read_text()
 
 
 def test_committed_sweep_archives_are_not_git_ignored():

@@ -10,8 +10,11 @@ import time
 
 from raps.bench.common import append_report, median
 
-#: Packages whose import costs a second or more, or that only training, a suite or a sweep needs.
-HEAVY = ("torch", "stable_baselines3", "tensorboard", "metaworld", "robosuite", "gymnasium_robotics", "ray")
+#: Packages that cost a large part of a second to import, or that only training, a suite or a sweep needs.
+HEAVY = (
+    "torch", "stable_baselines3", "tensorboard", "metaworld", "robosuite", "gymnasium_robotics", "ray",
+    "scipy",
+)  # fmt: skip
 MODULES = ("raps", "raps.train", "raps.cli")
 
 

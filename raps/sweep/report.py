@@ -5,6 +5,8 @@ the machine and nodes, and, where the output directory holds a hand-written `REA
 
 from __future__ import annotations
 
+import re
+import shutil
 from pathlib import Path
 
 from raps.sweep import results as tables
@@ -177,11 +179,33 @@ def _failures_section(records: list[TrialRecord]) -> list[str]:
 
 
 READING = "READING.md"
+_HEADING = re.compile(r"#{1,5}\s")
+_FENCE = re.compile(r"\s{0,3}(`{3,}|~{3,})")
+
+
+def _demoted(lines: list[str]) -> list[str]:
+    """Markdown headings one level down (h1-h5; h6 stays), leaving fenced code blocks as written."""
+    out, fence = [], None
+    for line in lines:
+        opener = _FENCE.match(line)
+        if fence is None and opener:
+            fence = opener.group(1)
+        elif (
+            fence is not None
+            and opener
+            and opener.group(1)[0] == fence[0]
+            and len(opener.group(1)) >= len(fence)
+        ):
+            fence = None
+        elif fence is None and _HEADING.match(line):
+            line = "#" + line
+        out.append(line)
+    return out
 
 
 def _reading_section(out: Path) -> list[str]:
-    """The hand-written reading beside the report (`READING.md`), embedded under its own heading with its
-    headings one level down; the report only reads that file."""
+    """The hand-written reading beside the report (`READING.md`), embedded under its own heading (its
+    title dropped, its headings one level down); the report only reads that file."""
     path = out / READING
     if not path.is_file():
         return []
@@ -190,21 +214,22 @@ def _reading_section(out: Path) -> list[str]:
         text = text[1:]
     while text and not text[0].strip():
         text = text[1:]
-    body, fenced = [], False
-    for line in text:
-        fenced ^= line.startswith("```")
-        body.append("#" + line if line.startswith("#") and not fenced else line)
-    return [f"## Reading (written by hand: {READING})", "", *body, ""]
+    if not text:
+        return []
+    return [f"## Reading (written by hand: {READING})", "", *_demoted(text), ""]
 
 
 def write_report(directory: Path, out: Path | None = None) -> Path:
-    """Figures and REPORT.md for a sweep directory (results.csv / summary.csv are refreshed first)."""
+    """Figures, REPORT.md and a copy of summary.csv for a sweep directory, in `out` (results.csv /
+    summary.csv are refreshed first)."""
     directory = Path(directory)
     if (directory / "runs").is_dir():
         tables.write_results(directory)
     sweep, records = tables.load_records(directory)
     out = Path(out) if out is not None else directory / "report"
     out.mkdir(parents=True, exist_ok=True)
+    if (directory / "summary.csv").is_file() and out.resolve() != directory.resolve():
+        shutil.copyfile(directory / "summary.csv", out / "summary.csv")  # the report's table, beside it
     figures = plot_curves(sweep, records, out)
     usage = plot_usage(sweep, records, out)
     unique = plot_unique(sweep, records, out)
