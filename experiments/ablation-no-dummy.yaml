@@ -23,9 +23,11 @@ claims:
     right: 0.5
 scales:
   cpu:
-    # SAC from state, 15 minutes a run, two at a time (42 runs: ~5.3 h).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
-           eval_every: 500, log_every: 250, eval_episodes: 1, checkpoint_every: 5000}
+    # The learner and evaluation of kitchen-single's primitive runs (the Kitchen pilot's choice: SAC from
+    # state with self-imitation, beyond the paper), 15 minutes a run, two at a time (42 runs: ~5.3 h);
+    # `--reuse` kitchen-single's sweep takes the 3-DOF dummy cells from it.
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
+           video: false, eval_every: 1000, log_every: 500, eval_episodes: 5, checkpoint_every: 5000}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels, the Kitchen budget of the original code (300k primitive steps).

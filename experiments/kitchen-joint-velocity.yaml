@@ -20,9 +20,10 @@ claims:
     holds: all
 scales:
   cpu:
-    # As kitchen-single's raw runs: SAC from state, 15 minutes a run, two at a time (2 runs: ~16 min).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
-           eval_episodes: 1, eval_every: 5000, log_every: 2800, checkpoint_every: 5000}
+    # As kitchen-single's raw runs: the Kitchen pilot's learner (SAC from state with self-imitation,
+    # beyond the paper), 15 minutes a run, two at a time (2 runs: ~16 min).
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
+           video: false, eval_episodes: 5, eval_every: 5000, log_every: 2800, checkpoint_every: 5000}
     resources: {cpus: 1}
   full:
     # From 64x64 pixels, Dreamer with the raw budget of the original code (250 x 7 x 1,405 steps).

@@ -19,12 +19,13 @@ claims:
     holds: all
 scales:
   cpu:
-    # SAC from state, 20 minutes a run, two at a time (12 runs: ~2 h).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 20, video: false,
-           eval_episodes: 1, checkpoint_every: 4500}
+    # The Kitchen pilot's learner (SAC from state with self-imitation, beyond the paper), 20 minutes a
+    # run, two at a time (12 runs: ~2 h).
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 20,
+           video: false, eval_episodes: 5, checkpoint_every: 4500}
     when:
       - if: {control: primitives}
-        set: {eval_every: 750, log_every: 300}
+        set: {eval_every: 1500, log_every: 750}
       - if: {control: raw}
         set: {eval_every: 5600, log_every: 2800}
     resources: {cpus: 1}

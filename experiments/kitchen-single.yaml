@@ -58,12 +58,16 @@ claims:
     over: null
 scales:
   cpu:
-    # Fits a 2-core machine: SAC from state, 15 minutes a run, two at a time (42 runs: ~5.3 h).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
-           eval_episodes: 1, checkpoint_every: 5000}
+    # Fits a 2-core machine: 15 minutes a run, two at a time (42 runs: ~5.3 h). The learner is the one
+    # the Kitchen pilot chose (docs/results/kitchen-pilot/READING.md): SAC from state with
+    # self-imitation (beyond the paper), for both action spaces; primitives evaluated as in the pilot
+    # (5 episodes every 1,000 steps), so that `--reuse docs/results/kitchen-pilot/sweep` takes its seed-0
+    # primitive runs.
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
+           video: false, eval_episodes: 5, checkpoint_every: 5000}
     when:
       - if: {control: primitives}
-        set: {eval_every: 500, log_every: 250}
+        set: {eval_every: 1000, log_every: 500}
       - if: {control: raw}
         set: {eval_every: 5000, log_every: 2800}
     resources: {cpus: 1}

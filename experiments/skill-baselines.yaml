@@ -50,6 +50,13 @@ scales:
         set: {eval_every: 5000, log_every: 2800}
       - if: {control: dmp}
         set: {eval_every: 1000, log_every: 560}
+      # kitchen-microwave as in kitchen-single (the Kitchen pilot's learner, SAC with self-imitation,
+      # beyond the paper; 5 evaluation episodes), so that `--reuse` its sweep takes the primitive and raw
+      # trials; the VICES and DMP runs of the task get the same learner.
+      - if: {task: kitchen-microwave}
+        set: {sac.self_imitation: 5.0, eval_episodes: 5}
+      - if: {task: kitchen-microwave, control: primitives}
+        set: {eval_every: 1000, log_every: 500}
       # drawer-close as in metaworld-six (one placement, raw rows per 5 episodes), so that
       # `raps sweep --reuse docs/results/metaworld-six/sweep` takes its primitive and raw trials.
       - if: {task: metaworld-drawer-close}
