@@ -7,11 +7,12 @@ description: >-
 base:
   reward: sparse
 grid:
+  # Trials run in grid order: seed first, so a sweep stopped part-way has compared the two action
+  # spaces on every subtask for its finished seeds; control last, so each task's primitive and raw
+  # runs go side by side (two at a time on a 2-core machine) and share its load.
+  seed: [0, 1, 2]
   task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle, kitchen-hinge-cabinet,
          kitchen-top-left-burner, kitchen-bottom-left-burner, kitchen-light-switch]
-  # Seed before control: trials run in grid order, so each seed's primitive and raw runs go side by
-  # side (two at a time on a 2-core machine) and share its load.
-  seed: [0, 1, 2]
   control: [primitives, raw]
 max_failures: 1
 claims:
