@@ -82,14 +82,18 @@ class Sweep:
 
 @dataclass
 class Report:
-    sweep_dir: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="SWEEP_DIR")]
-    """A sweep directory (<storage>/<name>-<scale>)."""
+    sweep_dirs: Annotated[
+        tyro.conf.Positional[tuple[Path, ...]], tyro.conf.arg(metavar="SWEEP_DIR [SWEEP_DIR ...]")
+    ]
+    """A sweep directory (<storage>/<name>-<scale>), or several of one study: each gets its report in
+    OUT/<name>/ and OUT/REPORT.md and OUT/summary.csv gather them (claims, summaries, figures)."""
     out: Path | None = None
-    """Output directory (default: SWEEP_DIR/report)."""
+    """Output directory (default: SWEEP_DIR/report; needed with several sweeps)."""
     archive: bool = False
-    """Also write OUT/sweep: the finished trials without checkpoints (merged into an earlier archive of
-    the same experiment); the report is then made from it. Copy it to <storage>/<name>-<scale> and
-    `raps sweep FILE --resume` to continue the sweep on another machine."""
+    """Also write OUT/sweep (with several sweeps OUT/<name>/sweep): the finished trials without
+    checkpoints (merged into an earlier archive of the same experiment); the report is then made from
+    it. Copy it to <storage>/<name>-<scale> and `raps sweep FILE --resume` to continue the sweep on
+    another machine."""
 
 
 def _check_positive(flag: str, value: int) -> None:
@@ -201,12 +205,21 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
 def _report(options: Report, _args: Sequence[str]) -> int:
     from raps.sweep.report import write_report
 
-    source, out = options.sweep_dir, options.out
+    if not options.sweep_dirs:
+        raise ValueError("give at least one sweep directory (<storage>/<name>-<scale>)")
+    if len(options.sweep_dirs) > 1:
+        from raps.sweep.combined import write_combined_report
+
+        if options.out is None:
+            raise ValueError("--out is needed with several sweep directories (their combined report)")
+        print(f"wrote {write_combined_report(list(options.sweep_dirs), options.out, options.archive)}")
+        return 0
+    source, out = options.sweep_dirs[0], options.out
     if options.archive:
         from raps.sweep.archive import archive_sweep
 
-        out = out if out is not None else options.sweep_dir / "report"
-        source = archive_sweep(options.sweep_dir, out)
+        out = out if out is not None else source / "report"
+        source = archive_sweep(source, out)
         print(f"wrote {source}")
     print(f"wrote {write_report(source, out)}")
     return 0

@@ -290,12 +290,13 @@ def test_a_claim_without_finished_trials_is_not_tested():
     assert evaluate_claims([claim], list(grid), grid, records)[0].holds == "not tested"
 
 
-def _fake_sweep(directory: Path, with_usage: bool) -> None:
+def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit") -> None:
     """A sweep directory as `raps sweep` leaves it, with hand-written run directories."""
     data = _data(
+        name=name,
         claims=[
             {"claim": "prims win", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
-        ]
+        ],
     )
     data["base"]["max_minutes"] = 1.0
     exp = parse(data, "cpu")
@@ -328,7 +329,7 @@ def _fake_sweep(directory: Path, with_usage: bool) -> None:
         (state / "done.json").write_text(json.dumps({"evaluations": {}}))
         (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n1", "node_ip": "1.2.3.4"}]}))
     sweep = {
-        "name": "unit",
+        "name": name,
         "scale": "cpu",
         "axes": exp.axes,
         "replicates": ["seed"],
@@ -391,6 +392,57 @@ def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path):
     assert "## Reading" not in write_report(tmp_path / "s", tmp_path / "bare").read_text()
     (out / "READING.md").write_text("# Only a title\n\n")
     assert "## Reading" not in write_report(tmp_path / "s", out).read_text()
+
+
+def test_a_combined_report_gathers_each_sweeps_report_claims_and_summary(tmp_path):
+    from raps.sweep.combined import write_combined_report
+
+    _fake_sweep(tmp_path / "a", with_usage=True, name="study-single")
+    _fake_sweep(tmp_path / "b", with_usage=False, name="study-ablation")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "READING.md").write_text("# Reading\n\nBoth sweeps agree.\n")
+    text = write_combined_report([tmp_path / "a", tmp_path / "b"], out, archive=True).read_text()
+    # Each sweep has its own full report and archive under its name.
+    for name in ("study-single", "study-ablation"):
+        assert (out / name / "REPORT.md").is_file() and (out / name / "sweep" / "sweep.json").is_file()
+        assert f"[{name}]({name}/REPORT.md)" in text and f"| {name} | prims win |" in text
+        assert f"]({name}/curves_env_steps.png)" in text
+    assert (out / "study-single" / "usage_primitives.png").is_file()
+    assert "](study-single/usage_primitives.png)" in text
+    assert "Both sweeps agree." in text and text.index("## Reading") < text.index("## Sweeps")
+    # The stacked summary has every cell of both sweeps, named by its experiment.
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert [r["experiment"] for r in rows] == ["study-single"] * 4 + ["study-ablation"] * 4
+    single = list(csv.DictReader(open(out / "study-single" / "summary.csv")))
+    assert [r["final_success_mean"] for r in rows[:4]] == [r["final_success_mean"] for r in single]
+    assert (out / "READING.md").read_text() == "# Reading\n\nBoth sweeps agree.\n"
+
+
+def test_a_combined_report_refuses_an_experiment_given_twice_or_a_non_sweep(tmp_path):
+    from raps.sweep.combined import write_combined_report
+
+    _fake_sweep(tmp_path / "a", with_usage=False, name="same")
+    _fake_sweep(tmp_path / "b", with_usage=False, name="same")
+    with pytest.raises(ValueError, match="same experiment .same."):
+        write_combined_report([tmp_path / "a", tmp_path / "b"], tmp_path / "out")
+    (tmp_path / "c").mkdir()
+    with pytest.raises(ValueError, match="not a sweep directory"):
+        write_combined_report([tmp_path / "a", tmp_path / "c"], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_raps_report_takes_several_sweeps_into_one_out_directory(tmp_path, capsys):
+    from raps.cli import main
+
+    _fake_sweep(tmp_path / "a", with_usage=False, name="one")
+    _fake_sweep(tmp_path / "b", with_usage=False, name="two")
+    assert main(["report", str(tmp_path / "a"), str(tmp_path / "b")]) == 2
+    assert "--out is needed with several sweep directories" in capsys.readouterr().err
+    assert main(["report", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "r" / "REPORT.md").is_file() and (tmp_path / "r" / "two" / "REPORT.md").is_file()
+    assert main(["report", str(tmp_path / "a")]) == 0  # one sweep: its report beside it, as before
+    assert (tmp_path / "a" / "report" / "REPORT.md").is_file()
 
 
 def test_committed_sweep_archives_are_not_git_ignored():

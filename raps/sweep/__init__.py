@@ -6,7 +6,8 @@ directory) -> results tables -> the paper's figures and a claims table.
 - `cost`: the dry run's cost estimate from measured training rates
 - `trial`: one trial inside Ray Tune (a `raps train` subprocess, metrics reported as they are logged)
 - `runner`: `raps sweep` (local Ray or a cluster, resume, failures)
-- `results`: results.csv and summary.csv; `claims`: machine-checkable claims; `report`: `raps report`
+- `results`: results.csv and summary.csv; `claims`: machine-checkable claims; `report`: `raps report`;
+  `combined`: one report over several sweeps of a study
 """
 
 from raps.sweep.experiment import Experiment, Trial, load, parse

@@ -26,7 +26,7 @@ def _experiment(directory: Path, sweep: dict):
         return None, f"the experiment file could not be read back ({e}); claims not evaluated"
 
 
-def _md_table(columns: list[str], rows: list[list[str]]) -> list[str]:
+def md_table(columns: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     out += [
         "| " + " | ".join(str(c).replace("|", "\\|").replace("\n", " ") for c in row) + " |" for row in rows
@@ -41,7 +41,9 @@ def _pm(row: dict, name: str) -> str:
     return f"{float(mean):.2f}" + (f" +- {float(std):.2f}" if std != "" else "")
 
 
-def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    """The summary as a markdown table: one row per cell, seeds done, failures, final and best success,
+    env steps to 0.5 and 0.9 (mean, and how many seeds reached it)."""
     columns, rows = tables.summary_rows(sweep, records)
     cell_axes = columns[: columns.index("trials")]
     head = [
@@ -71,7 +73,11 @@ def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
                 *reach,
             ]
         )
-    return ["## Summary (summary.csv)", "", *_md_table(head, body), ""]
+    return md_table(head, body)
+
+
+def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    return ["## Summary (summary.csv)", "", *summary_table(sweep, records), ""]
 
 
 def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
@@ -142,21 +148,28 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     return out
 
 
-def _claims_section(directory: Path, sweep: dict, records: list[TrialRecord]) -> list[str]:
+def claim_rows(directory: Path, sweep: dict, records: list[TrialRecord]) -> tuple[list[list[str]], str]:
+    """The experiment file's claims as table rows (claim, test, measured, holds), or no rows and why."""
     from raps.sweep.claims import evaluate_claims
 
     exp, problem = _experiment(directory, sweep)
-    out = ["## Claims", ""]
     if exp is None:
-        return out + [problem, ""]
+        return [], problem
     if not exp.claims:
-        return out + ["The experiment file lists no claims.", ""]
+        return [], "The experiment file lists no claims."
     results = evaluate_claims(exp.claims, exp.axes, exp.grid, records)
-    rows = [[r.claim, f"`{r.test}`", r.measured, r.holds] for r in results]
+    return [[r.claim, f"`{r.test}`", r.measured, r.holds] for r in results], ""
+
+
+def _claims_section(directory: Path, sweep: dict, records: list[TrialRecord]) -> list[str]:
+    rows, problem = claim_rows(directory, sweep, records)
+    out = ["## Claims", ""]
+    if not rows:
+        return out + [problem, ""]
     return out + [
         f"At the `{sweep['scale']}` scale:",
         "",
-        *_md_table(["claim", "test", "measured", "holds"], rows),
+        *md_table(["claim", "test", "measured", "holds"], rows),
         "",
     ]
 
@@ -174,7 +187,7 @@ def _failures_section(records: list[TrialRecord]) -> list[str]:
         rows = [
             [r.id, r.status, r.launches, (r.error.strip().splitlines() or [""])[-1][:200]] for r in failed
         ]
-        out += _md_table(["trial", "status", "launches", "last error line"], rows) + [""]
+        out += md_table(["trial", "status", "launches", "last error line"], rows) + [""]
     return out
 
 
@@ -203,7 +216,7 @@ def _demoted(lines: list[str]) -> list[str]:
     return out
 
 
-def _reading_section(out: Path) -> list[str]:
+def reading_section(out: Path) -> list[str]:
     """The hand-written reading beside the report (`READING.md`), embedded under its own heading (its
     title dropped, its headings one level down); the report only reads that file."""
     path = out / READING
@@ -222,6 +235,11 @@ def _reading_section(out: Path) -> list[str]:
 def write_report(directory: Path, out: Path | None = None) -> Path:
     """Figures, REPORT.md and a copy of summary.csv for a sweep directory, in `out` (results.csv /
     summary.csv are refreshed first)."""
+    return write_report_with_figures(directory, out)[0]
+
+
+def write_report_with_figures(directory: Path, out: Path | None = None) -> tuple[Path, list[Path]]:
+    """`write_report`, also returning the figures it drew (in the report's order)."""
     directory = Path(directory)
     if (directory / "runs").is_dir():
         tables.write_results(directory)
@@ -235,7 +253,7 @@ def write_report(directory: Path, out: Path | None = None) -> Path:
     unique = plot_unique(sweep, records, out)
     figures += usage + ([unique] if unique else []) + [plot_final_bars(sweep, records, out)]
     lines = [f"# Sweep {sweep['name']} ({sweep['scale']} scale)", ""]
-    lines += _reading_section(out)
+    lines += reading_section(out)
     lines += (
         _failures_section(records)
         + _summary_section(sweep, records)
@@ -249,4 +267,4 @@ def write_report(directory: Path, out: Path | None = None) -> Path:
     lines += [""] + _commands_section(sweep, records) + _machine_section(sweep, records)
     report = out / "REPORT.md"
     report.write_text("\n".join(lines) + "\n")
-    return report
+    return report, figures
