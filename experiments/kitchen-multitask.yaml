@@ -6,9 +6,11 @@ description: >-
 base:
   reward: sparse
 grid:
+  # Seed first and control last, as in kitchen-single: a partial sweep has compared both action spaces
+  # on both task sets for its finished seeds, and each pair running side by side is one cell.
+  seed: [0, 1, 2]
   task: [kitchen-multitask-1, kitchen-multitask-2]
   control: [primitives, raw]
-  seed: [0, 1, 2]
 max_failures: 1
 claims:
   - claim: Primitives collect more subtasks than raw actions (final eval return, Fig. 4)
@@ -19,8 +21,11 @@ claims:
     holds: all
 scales:
   cpu:
-    # The Kitchen pilot's learner (SAC from state with self-imitation, beyond the paper), 20 minutes a
-    # run, two at a time (12 runs: ~2 h).
+    # The Kitchen pilot's learner (SAC from state with self-imitation, beyond the paper), two seeds,
+    # 20 minutes a run for either action space (an episode is 15 primitives, three single tasks' worth),
+    # two at a time (8 runs: ~80 min).
+    grid:
+      seed: [0, 1]
     base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 20,
            video: false, eval_episodes: 5, checkpoint_every: 4500}
     when:
