@@ -349,7 +349,9 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert "| prims win |" in text and "| yes |" in text  # primitives 1.0 vs raw 0.0 on both tasks
     assert "raps sweep unit.yaml" in text and "raps train" in text
     # Each finished, time-budgeted trial gets the step-budget command that reproduces it exactly.
-    exact = [line for line in text.splitlines() if line.startswith("raps train") and "-exact " in line]
+    # ... with the trial's torch threads (one per CPU it held), on which its floating-point results depend.
+    prefix = "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 raps train "
+    exact = [line for line in text.splitlines() if line.startswith(prefix) and "-exact " in line]
     assert len(exact) == 8 and all("--total-steps 20 " in c and "--max-minutes" not in c for c in exact)
     figures = {p.name for p in (tmp_path / "out").glob("*.png")}
     assert {

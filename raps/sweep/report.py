@@ -122,6 +122,13 @@ def exact_command(command: list[str], env_steps: int) -> list[str]:
     return out
 
 
+def _threads_prefix(spec: dict) -> str:
+    from raps.sweep.trial import child_env
+
+    env = child_env(spec.get("cpus", 1))
+    return " ".join(f"{k}={env[k]}" for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")) + " "
+
+
 def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     import shlex
 
@@ -143,7 +150,12 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
             "",
             "```",
         ]
-        out += [shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"])))) for r, c in timed]
+        # With the trial's torch thread count: a different count may change the floating-point results.
+        out += [
+            _threads_prefix(sweep["trials"][r.id])
+            + shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"]))))
+            for r, c in timed
+        ]
         out += ["```", "", "</details>", ""]
     return out
 
