@@ -60,9 +60,9 @@ claims:
 scales:
   cpu:
     # Fits a 2-core machine: 15 minutes a run, two at a time (42 runs: ~5.3 h). The learner is the one
-    # the Kitchen pilot chose (docs/results/kitchen-pilot/READING.md): SAC from state with
+    # the Kitchen pilot chose (docs/results/kitchen/kitchen-pilot/READING.md): SAC from state with
     # self-imitation (beyond the paper), for both action spaces; primitives evaluated as in the pilot
-    # (5 episodes every 1,000 steps), so that `--reuse docs/results/kitchen-pilot/sweep` takes its seed-0
+    # (5 episodes every 1,000 steps), so that `--reuse docs/results/kitchen/kitchen-pilot/sweep` takes its seed-0
     # primitive runs.
     base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
            video: false, eval_episodes: 5, checkpoint_every: 5000}
