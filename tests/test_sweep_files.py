@@ -458,6 +458,8 @@ def test_committed_sweep_archives_are_not_git_ignored():
         "docs/results/some-sweep/sweep/runs/trial_s0_0123abcd/config.json",
         "docs/results/some-sweep/sweep/trials/trial_s0_0123abcd/done.json",
         "docs/results/some-sweep/sweep/sweep.json",
+        # ... and a study's sweeps, one directory down (docs/results/kitchen/<name>/sweep/)
+        "docs/results/some-study/some-sweep/sweep/runs/trial_s0_0123abcd/metrics.csv",
     ]
     out = subprocess.run(["git", "check-ignore", *paths], cwd=root, capture_output=True, text=True)
     assert out.returncode == 1 and out.stdout == "", f"ignored by .gitignore: {out.stdout}"
