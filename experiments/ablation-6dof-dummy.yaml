@@ -6,10 +6,11 @@ base:
   reward: sparse
   control: primitives
 grid:
+  # Seed first, as in kitchen-single: a partial sweep has both arms on every task for its finished seeds.
+  seed: [0, 1, 2]
   task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle, kitchen-hinge-cabinet,
          kitchen-top-left-burner, kitchen-bottom-left-burner, kitchen-light-switch]
   dummy: [3dof, 6dof]
-  seed: [0, 1, 2]
 max_failures: 1
 claims:
   - claim: A 6-DOF dummy primitive performs about the same as the 3-DOF one (Fig. 15; within 0.2)
@@ -20,8 +21,12 @@ claims:
 scales:
   cpu:
     # The learner and evaluation of kitchen-single's primitive runs (the Kitchen pilot's choice: SAC from
-    # state with self-imitation, beyond the paper), 15 minutes a run, two at a time (42 runs: ~5.3 h);
-    # `--reuse` kitchen-single's sweep takes the 3-DOF dummy cells from it.
+    # state with self-imitation, beyond the paper), 15 minutes a run, two at a time, on the subtasks
+    # whose primitive runs learned (final eval success >= 0.5 at seed 0, the Kitchen pilot's
+    # self-imitation runs): an ablation of a task no arm solves shows nothing. `--reuse` kitchen-single's
+    # sweep takes the 3-DOF dummy cells from it, so 9 runs are new (~70 min).
+    grid:
+      task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle]
     base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
            video: false, eval_every: 1000, log_every: 500, eval_episodes: 5, checkpoint_every: 5000}
     resources: {cpus: 1}
