@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from raps.bench.common import machine
+
 pytest.importorskip("ray")
 pytest.importorskip("yaml")
 
@@ -174,6 +176,7 @@ def test_sweep_tables_and_report_equal_the_trials_own_metrics(uninterrupted):
         assert tune_rows[-1]["eval_success"] == float(own[-1]["eval_success"])
         launches = _trial(uninterrupted, tid)["launches"]
         assert len(launches) == 1 and launches[0]["threads"] == 1 and launches[0]["node_id"]
+        assert launches[0]["machine"] == machine()  # the CPU an exact rerun needs
     summary = _rows(uninterrupted / "summary.csv")
     assert len(summary) == 4 and {r["trials"] for r in summary} == {"2"}
     for cell in summary:

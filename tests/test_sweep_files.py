@@ -327,7 +327,8 @@ def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit") -> None:
                     }
                 )
         (state / "done.json").write_text(json.dumps({"evaluations": {}}))
-        (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n1", "node_ip": "1.2.3.4"}]}))
+        launch = {"node_id": "n1", "node_ip": "1.2.3.4", **({"machine": "CPU-A, 2 cores"} if i % 2 else {})}
+        (state / "trial.json").write_text(json.dumps({"launches": [launch]}))
     sweep = {
         "name": name,
         "scale": "cpu",
@@ -353,6 +354,10 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     prefix = "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 raps train "
     exact = [line for line in text.splitlines() if line.startswith(prefix) and "-exact " in line]
     assert len(exact) == 8 and all("--total-steps 20 " in c and "--max-minutes" not in c for c in exact)
+    # ... grouped by the CPU each ran on (half of these records name theirs), which an exact rerun needs.
+    block = text[text.index("# ran on: ") :]
+    assert block.count("# ran on: ") == 2 and "# ran on: CPU-A, 2 cores\n" in block
+    assert "# ran on: not recorded (see Machine below)\n" in block
     figures = {p.name for p in (tmp_path / "out").glob("*.png")}
     assert {
         "curves_env_steps.png",

@@ -146,16 +146,21 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     if timed:
         out += [
             "<details><summary>To reproduce a finished trial's metrics.csv exactly (wall-clock aside): its "
-            "command with the env steps it reached instead of the time budget</summary>",
+            "command with the env steps it reached instead of the time budget, with its torch thread "
+            "count, on the CPU it ran on (torch's floating-point results differ between CPU kinds, and "
+            "the runs part from the first gradient update)</summary>",
             "",
             "```",
         ]
-        # With the trial's torch thread count: a different count may change the floating-point results.
-        out += [
-            _threads_prefix(sweep["trials"][r.id])
-            + shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"]))))
-            for r, c in timed
-        ]
+        machines = list(dict.fromkeys(r.machine for r, _ in timed))
+        for machine in machines:
+            out.append(f"# ran on: {machine or 'not recorded (see Machine below)'}")
+            out += [
+                _threads_prefix(sweep["trials"][r.id])
+                + shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"]))))
+                for r, c in timed
+                if r.machine == machine
+            ]
         out += ["```", "", "</details>", ""]
     return out
 

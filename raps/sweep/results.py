@@ -35,6 +35,8 @@ class TrialRecord:
     launches: int = 0
     node_id: str = ""
     node_ip: str = ""
+    machine: str = ""
+    """CPU, cores, Python and OS of the trial's last launch; blank in records from before it was kept."""
     rows: list[dict] = field(default_factory=list)
     evaluations: dict = field(default_factory=dict)
 
@@ -67,6 +69,7 @@ def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
                 launches=len(launches),
                 node_id=last.get("node_id", ""),
                 node_ip=last.get("node_ip", ""),
+                machine=last.get("machine", ""),
                 rows=rows,
                 evaluations=(done or {}).get("evaluations", {}),
             )

@@ -211,6 +211,8 @@ def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
 
 
 def _record_launch(state: Path, spec: dict, resume_from: int | None) -> None:
+    from raps.bench.common import machine
+
     info = read_json(state / TRIAL, {}) or {}
     info.update({"id": spec["id"], "params": spec["params"], "command": spec["command"]})
     info.setdefault("launches", []).append(
@@ -220,6 +222,8 @@ def _record_launch(state: Path, spec: dict, resume_from: int | None) -> None:
             **_node(),
             "resume_from_step": resume_from,
             "threads": max(1, int(spec["cpus"])),
+            # torch's floating-point results differ between CPU kinds: an exact rerun needs the same one.
+            "machine": machine(),
         }
     )
     write_json(state / TRIAL, info)
