@@ -373,6 +373,16 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert len(rows) == 16 and {r["status"] for r in rows} == {"done"}
 
 
+def test_figure_colours_tell_every_kitchen_primitive_apart():
+    import matplotlib.colors
+
+    from raps.primitives import PRIMITIVE_NAMES
+    from raps.sweep.figures import _colors
+
+    colours = _colors(list(PRIMITIVE_NAMES))
+    assert len({matplotlib.colors.to_hex(c) for c in colours.values()}) == len(PRIMITIVE_NAMES) >= 12
+
+
 def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path):
     from raps.sweep.report import write_report
 

@@ -95,9 +95,24 @@ def _figure(n: int, width: float = 3.4, height: float = 2.7):
     return plt, fig, flat[:n]
 
 
+#: Matplotlib's ten default colours, then ten more that none of them resembles: Kitchen has 12
+#: primitives, and a usage figure must tell each apart.
+PALETTE = [f"C{i}" for i in range(10)] + [
+    "black",
+    "magenta",
+    "navy",
+    "lime",
+    "gold",
+    "teal",
+    "maroon",
+    "darkgray",
+    "orchid",
+    "darkkhaki",
+]
+
+
 def _colors(labels: list[str]) -> dict[str, str]:
-    palette = [f"C{i}" for i in range(10)]
-    return {label: palette[i % 10] for i, label in enumerate(labels)}
+    return {label: PALETTE[i % len(PALETTE)] for i, label in enumerate(labels)}
 
 
 def _save(plt, fig, path: Path, title: str) -> Path:
