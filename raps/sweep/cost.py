@@ -31,7 +31,14 @@ RATES: dict[tuple[str, str, str, str], Rate] = {
         47.0, f"{BENCH}, same runs: 39,500-45,500 raw env steps in 15 min"
     ),
     ("kitchen", "sac", "primitives", "state"): Rate(
-        23.0, "DESIGN.md section 4 (2026-12-15): SAC from state on kitchen-microwave, ~23 env steps/s"
+        19.0,
+        "docs/results/kitchen/kitchen-pilot (2026-12-18, 20): SAC with and without self-imitation, "
+        "14,570-19,425 env steps in 15 min on the seven subtasks",
+    ),
+    ("kitchen", "dreamer", "primitives", "state"): Rate(
+        3.1,
+        "docs/results/kitchen/kitchen-pilot (2026-12-18, 20): Dreamer from state, 2,700-2,875 env steps "
+        "in 15 min (2,500 of them random prefill)",
     ),
     ("kitchen", "sac", "raw", "state"): Rate(
         37.0, "DESIGN.md section 4 (2026-12-15): same, raw 7-D actions, ~37/s"
