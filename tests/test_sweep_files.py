@@ -373,6 +373,22 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert len(rows) == 16 and {r["status"] for r in rows} == {"done"}
 
 
+def test_runs_without_primitives_have_no_primitive_usage(tmp_path):
+    from raps.suites.base import CONTROLS
+    from raps.sweep.figures import _usage_columns
+    from raps.sweep.results import LOW_LEVEL_CONTROLS, TrialRecord, trial_metrics
+
+    assert set(LOW_LEVEL_CONTROLS) == set(CONTROLS) - {"primitives"}
+    for control in LOW_LEVEL_CONTROLS:  # each action reports the control's name as its primitive
+        row = {"env_steps": "10", "eval_success": "0.0", "eval_unique_primitives": "1.0"}
+        record = TrialRecord("t", {}, "done", rows=[{**row, f"eval_usage_{control}": "25"}])
+        assert _usage_columns([record]) == [] and "final_unique_primitives" not in trial_metrics(record)
+    record = TrialRecord("t", {}, "done", rows=[{**row, "eval_usage_grasp": "20", "eval_usage_lift": "5"}])
+    assert _usage_columns([record]) == ["eval_usage_grasp", "eval_usage_lift"]
+    metrics = trial_metrics(record)
+    assert metrics["final_unique_primitives"] == 1.0 and metrics["final_usage:grasp"] == 0.8
+
+
 def test_figure_colours_tell_every_kitchen_primitive_apart():
     import matplotlib.colors
 

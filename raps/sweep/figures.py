@@ -170,7 +170,11 @@ def _usage_columns(records: list[TrialRecord]) -> list[str]:
     for r in records:
         for row in r.rows[:1]:
             seen += [
-                c for c in row if c.startswith("eval_usage_") and c != "eval_usage_raw" and c not in seen
+                c
+                for c in row
+                if c.startswith("eval_usage_")
+                and c.removeprefix("eval_usage_") not in tables.LOW_LEVEL_CONTROLS
+                and c not in seen
             ]
     return seen
 

@@ -22,6 +22,10 @@ from raps.sweep import trial as trial_files
 #: Columns that differ between two runs of the same sweep even when every trial is reproduced exactly.
 VOLATILE_COLUMNS = ("wall_time", "node_id", "node_ip")
 THRESHOLDS = (0.5, 0.9)
+#: Controls other than primitives: each of their actions reports the control's own name as its
+#: `primitive` (so a run logs e.g. `eval_usage_vices`), which is no primitive usage. The same as
+#: `raps.suites.base.CONTROLS` without "primitives" (a test keeps them equal; that module loads MuJoCo).
+LOW_LEVEL_CONTROLS = ("raw", "joint_velocity", "vices", "dmp")
 X_AXES = ("env_steps", "wall_time", "updates")
 
 
@@ -93,13 +97,15 @@ def _usage_metrics(evals: list[dict]) -> dict[str, float]:
     """The evaluation policy's primitive usage: unique primitives per episode (first and final
     evaluation) and each primitive's share and rank in the final evaluation's calls."""
     out = {}
+    usage = _usage(evals[-1])
+    if set(usage) & set(LOW_LEVEL_CONTROLS):  # a run without primitives
+        return out
     unique = [_float(r.get("eval_unique_primitives")) for r in evals]
     unique = [u for u in unique if u is not None]
     if unique:
         out["first_unique_primitives"], out["final_unique_primitives"] = unique[0], unique[-1]
-    usage = _usage(evals[-1])
     total = sum(usage.values())
-    if usage and total > 0 and "raw" not in usage:
+    if usage and total > 0:
         shares = {k: v / total for k, v in usage.items()}
         out["min_final_usage"] = min(shares.values())
         ranked = sorted(shares, key=lambda k: -shares[k])
