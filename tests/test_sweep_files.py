@@ -585,3 +585,19 @@ def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_swe
         )
     assert len(list((directory / "runs").glob("*.before-reuse-*"))) == 1
     assert reuse_finished(directory, exp.trials(), [source]) == {}  # done now: nothing more to take
+
+
+def test_first_unique_primitives_is_taken_after_learning_began():
+    from raps.sweep.results import TrialRecord, trial_metrics
+
+    # The warm-up's evaluations show the untrained network, which repeats one primitive.
+    rows = [
+        {"env_steps": str(s), "updates": str(u), "eval_success": "0.0", "eval_unique_primitives": n}
+        for s, u, n in ((1000, 0, "1.0"), (2000, 0, "1.0"), (3000, 500, "3.0"), (4000, 1500, "2.0"))
+    ]
+    rows = [{**r, "eval_usage_grasp": "3", "eval_usage_lift": "2"} for r in rows]
+    metrics = trial_metrics(TrialRecord("t", {}, "done", rows=rows))
+    assert metrics["first_unique_primitives"] == 3.0 and metrics["final_unique_primitives"] == 2.0
+    # A run whose log has no update count (or never updated) keeps its first evaluation.
+    no_updates = [{k: v for k, v in r.items() if k != "updates"} for r in rows]
+    assert trial_metrics(TrialRecord("t", {}, "done", rows=no_updates))["first_unique_primitives"] == 1.0

@@ -13,10 +13,11 @@ claims:
 `op` is one of > >= < <= or ~ (equal within `tolerance`, default 0.1). Metrics (per trial, see
 `raps.sweep.results.trial_metrics`): final_success, best_success, final_return,
 {env_steps,wall_time,updates}_to_{0.5,0.9} (inf if never reached), final_env_steps, final_wall_time,
-final_updates, first_unique_primitives, final_unique_primitives (the evaluation policy's unique
-primitives per episode), min_final_usage (the least used primitive's share of the final evaluation's
-calls), final_usage:<primitive>, final_usage_rank:<primitive> (1 = most used), and <evaluation>_success
-for each post-training evaluation. A comparison without finished trials on a side is not tested."""
+final_updates, first_unique_primitives and final_unique_primitives (the evaluation policy's unique
+primitives per episode, at the first evaluation after the first update and at the last), min_final_usage
+(the least used primitive's share of the final evaluation's calls), final_usage:<primitive>,
+final_usage_rank:<primitive> (1 = most used), and <evaluation>_success for each post-training
+evaluation. A comparison without finished trials on a side is not tested."""
 
 from __future__ import annotations
 

@@ -94,13 +94,17 @@ def _usage(row: dict) -> dict[str, float]:
 
 
 def _usage_metrics(evals: list[dict]) -> dict[str, float]:
-    """The evaluation policy's primitive usage: unique primitives per episode (first and final
-    evaluation) and each primitive's share and rank in the final evaluation's calls."""
+    """The evaluation policy's primitive usage: unique primitives per episode (at the first evaluation
+    after learning began and at the final one) and each primitive's share and rank in the final
+    evaluation's calls."""
     out = {}
     usage = _usage(evals[-1])
     if set(usage) & set(LOW_LEVEL_CONTROLS):  # a run without primitives
         return out
-    unique = [_float(r.get("eval_unique_primitives")) for r in evals]
+    # Evaluations during the random warm-up show the untrained network, whose deterministic choice is
+    # one primitive on every step; "over training" starts with the first gradient update.
+    learned = [r for r in evals if (_float(r.get("updates")) or 0) > 0] or evals
+    unique = [_float(r.get("eval_unique_primitives")) for r in learned]
     unique = [u for u in unique if u is not None]
     if unique:
         out["first_unique_primitives"], out["final_unique_primitives"] = unique[0], unique[-1]
