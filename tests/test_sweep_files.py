@@ -432,10 +432,17 @@ def test_a_combined_report_gathers_each_sweeps_report_claims_and_summary(tmp_pat
 
     _fake_sweep(tmp_path / "a", with_usage=True, name="study-single")
     _fake_sweep(tmp_path / "b", with_usage=False, name="study-ablation")
+    import yaml
+
+    experiment = tmp_path / "a" / "experiment.yaml"
+    data = yaml.safe_load(experiment.read_text())
+    experiment.write_text(yaml.safe_dump({**data, "description": "Two tasks,\n  two controls."}))
     out = tmp_path / "out"
     out.mkdir()
     (out / "READING.md").write_text("# Reading\n\nBoth sweeps agree.\n")
     text = write_combined_report([tmp_path / "a", tmp_path / "b"], out, archive=True).read_text()
+    # Each sweep's row says what it is, from its experiment file's description.
+    assert "| cpu | Two tasks, two controls. | 8/8 |" in text
     # Each sweep has its own full report and archive under its name.
     for name in ("study-single", "study-ablation"):
         assert (out / name / "REPORT.md").is_file() and (out / name / "sweep" / "sweep.json").is_file()
