@@ -16,6 +16,7 @@ from pathlib import Path
 from raps.sweep import results as tables
 from raps.sweep.report import (
     READING,
+    _experiment,
     claim_rows,
     md_table,
     reading_section,
@@ -47,19 +48,6 @@ def _stacked_summary(parts: list[tuple[str, Path]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def _description(directory: Path, sweep: dict) -> str:
-    """The experiment's one-line description: sweep.json does not keep it, the experiment file does."""
-    if sweep.get("description"):
-        return str(sweep["description"])
-    experiment = directory / "experiment.yaml"
-    if not experiment.exists():
-        return ""
-    import yaml
-
-    data = yaml.safe_load(experiment.read_text()) or {}
-    return str(data.get("description") or "") if isinstance(data, dict) else ""
-
-
 def write_combined_report(directories: list[Path], out: Path, archive: bool = False) -> Path:
     """Reports of several sweeps in `out/<name>/` and their combined REPORT.md and summary.csv in `out`;
     returns the combined REPORT.md. With `archive`, each sweep is archived to `out/<name>/sweep` first
@@ -85,7 +73,8 @@ def write_combined_report(directories: list[Path], out: Path, archive: bool = Fa
         _, drawn = write_report_with_figures(directory, sub)
         sweep, records = tables.load_records(directory)
         counts = {s: sum(r.status == s for r in records) for s in ("done", "failed")}
-        description = " ".join(_description(directory, sweep).split())
+        experiment, _ = _experiment(directory, sweep)  # sweep.json does not keep the description
+        description = " ".join(experiment.description.split()) if experiment else ""
         sweeps_rows.append(
             [
                 f"[{name}]({name}/REPORT.md)",
