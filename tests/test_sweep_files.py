@@ -389,6 +389,20 @@ def test_runs_without_primitives_have_no_primitive_usage(tmp_path):
     assert metrics["final_unique_primitives"] == 1.0 and metrics["final_usage:grasp"] == 0.8
 
 
+def test_primitives_used_equally_often_share_their_rank():
+    from raps.sweep.results import TrialRecord, trial_metrics
+
+    counts = {"grasp": "0", "lift": "3", "push": "3", "pull": "4", "drop": "0", "release": "0"}
+    row = {"env_steps": "10", "eval_success": "0.0", "eval_unique_primitives": "3.0"}
+    row.update({f"eval_usage_{name}": c for name, c in counts.items()})
+    metrics = trial_metrics(TrialRecord("t", {}, "done", rows=[row]))
+    ranks = {name: metrics[f"final_usage_rank:{name}"] for name in counts}
+    # pull first; lift and push tie for 2nd-3rd; the three never called tie for 4th-6th, whatever
+    # their column order.
+    assert ranks == {"pull": 1.0, "lift": 2.5, "push": 2.5, "grasp": 5.0, "drop": 5.0, "release": 5.0}
+    assert sum(ranks.values()) == sum(range(1, 7))
+
+
 def test_figure_colours_tell_every_kitchen_primitive_apart():
     import matplotlib.colors
 

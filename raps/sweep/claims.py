@@ -16,8 +16,9 @@ claims:
 final_updates, first_unique_primitives and final_unique_primitives (the evaluation policy's unique
 primitives per episode, at the first evaluation after the first update and at the last), min_final_usage
 (the least used primitive's share of the final evaluation's calls), final_usage:<primitive>,
-final_usage_rank:<primitive> (1 = most used), and <evaluation>_success for each post-training
-evaluation. A comparison without finished trials on a side is not tested."""
+final_usage_rank:<primitive> (1 = most used; equal counts share their mean rank), and
+<evaluation>_success for each post-training evaluation. A comparison without finished trials on a side
+is not tested."""
 
 from __future__ import annotations
 

@@ -93,6 +93,14 @@ def _usage(row: dict) -> dict[str, float]:
     return {k: v for k, v in counts.items() if v is not None}
 
 
+def _rank(count: float, counts: list[float]) -> float:
+    """1 = most used. Equal counts share the mean of the ranks they span, so a primitive the policy never
+    calls is not ranked above or below another unused one by its column's position."""
+    above = sum(c > count for c in counts)
+    tied = sum(c == count for c in counts)
+    return above + (tied + 1) / 2
+
+
 def _usage_metrics(evals: list[dict]) -> dict[str, float]:
     """The evaluation policy's primitive usage: unique primitives per episode (at the first evaluation
     after learning began and at the final one) and each primitive's share and rank in the final
@@ -112,10 +120,9 @@ def _usage_metrics(evals: list[dict]) -> dict[str, float]:
     if usage and total > 0:
         shares = {k: v / total for k, v in usage.items()}
         out["min_final_usage"] = min(shares.values())
-        ranked = sorted(shares, key=lambda k: -shares[k])
         for name, share in shares.items():
             out[f"final_usage:{name}"] = share
-            out[f"final_usage_rank:{name}"] = float(ranked.index(name) + 1)
+            out[f"final_usage_rank:{name}"] = _rank(usage[name], list(usage.values()))
     return out
 
 
