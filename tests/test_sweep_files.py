@@ -290,11 +290,12 @@ def test_a_claim_without_finished_trials_is_not_tested():
     assert evaluate_claims([claim], list(grid), grid, records)[0].holds == "not tested"
 
 
-def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit") -> None:
+def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit", claims: list | None = None) -> None:
     """A sweep directory as `raps sweep` leaves it, with hand-written run directories."""
     data = _data(
         name=name,
-        claims=[
+        claims=claims
+        or [
             {"claim": "prims win", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
         ],
     )
@@ -311,7 +312,8 @@ def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit") -> None:
         run.mkdir(parents=True)
         state.mkdir(parents=True)
         usage = {"eval_usage_grasp": "3", "eval_usage_lift": "2", "eval_unique_primitives": "2.0"}
-        columns = ["env_steps", "wall_time", "updates", "eval_success"] + (list(usage) if with_usage else [])
+        columns = ["env_steps", "wall_time", "updates", "eval_success", "eval_return"]
+        columns += list(usage) if with_usage else []
         success = 1.0 if t.params["control"] == "primitives" else 0.0
         with open(run / "metrics.csv", "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=columns)
@@ -323,6 +325,7 @@ def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit") -> None:
                         "wall_time": step / 10 + i,
                         "updates": step // 2,
                         "eval_success": success * step / 20,
+                        "eval_return": 4 * success * step / 20 - step / 10,
                         **(usage if with_usage else {}),
                     }
                 )
@@ -622,3 +625,50 @@ def test_first_unique_primitives_is_taken_after_learning_began():
     # A run whose log has no update count (or never updated) keeps its first evaluation.
     no_updates = [{k: v for k, v in r.items() if k != "updates"} for r in rows]
     assert trial_metrics(TrialRecord("t", {}, "done", rows=no_updates))["first_unique_primitives"] == 1.0
+
+
+@pytest.mark.parametrize("claim_on_return", [True, False])
+def test_report_shows_the_final_return_and_its_curves_when_a_claim_is_about_it(tmp_path, claim_on_return):
+    from raps.sweep.report import write_report
+
+    claim = {
+        "claim": "more subtasks",
+        "left": {"control": "primitives"},
+        "op": ">",
+        "right": {"control": "raw"},
+    }
+    _fake_sweep(
+        tmp_path / "s", False, claims=[{**claim, "metric": "final_return"}] if claim_on_return else None
+    )
+    text = write_report(tmp_path / "s", tmp_path / "out").read_text()
+    rows = list(csv.DictReader(open(tmp_path / "s" / "summary.csv")))
+    # Primitive runs end at return 4 * 1.0 - 2 = 2.0 (best 2.0), raw ones at -2.0 (best -1.0, the first).
+    by_control = {r["control"]: r for r in rows}
+    assert float(by_control["primitives"]["final_return_mean"]) == 2.0
+    assert (float(by_control["raw"]["final_return_mean"]), float(by_control["raw"]["best_return_mean"])) == (
+        -2,
+        -1,
+    )
+    header = next(line for line in text.splitlines() if line.startswith("| ") and "seeds done" in line)
+    assert "| final return |" in header and "| 2.00 +- 0.00 |" in text
+    figures = {p.name for p in (tmp_path / "out").glob("return_*.png")}
+    assert figures == (
+        {"return_env_steps.png", "return_wall_time.png", "return_updates.png"} if claim_on_return else set()
+    )
+    assert ("![return_env_steps](return_env_steps.png)" in text) == claim_on_return
+
+
+def test_curve_legends_count_only_the_seeds_that_have_data():
+    from raps.sweep.figures import _plot_lines, _plt
+    from raps.sweep.results import TrialRecord
+
+    rows = [{"env_steps": "10", "eval_success": "0.0"}, {"env_steps": "20", "eval_success": "1.0"}]
+    finished = TrialRecord("a", {"seed": 0}, "done", rows=rows)
+    pending = TrialRecord("b", {"seed": 1}, "pending")
+    plt = _plt()
+    fig, ax = plt.subplots()
+    assert _plot_lines(
+        ax, {"primitives": [finished, pending]}, "env_steps", "eval_success", {"primitives": "C0"}
+    )
+    assert [line.get_label() for line in ax.get_lines()] == ["primitives (n=1)"]
+    plt.close(fig)

@@ -11,7 +11,7 @@ claims:
     holds: most                      #   all | most (more than half) | any | N (at least N) | 0.8 (share)
 ```
 `op` is one of > >= < <= or ~ (equal within `tolerance`, default 0.1). Metrics (per trial, see
-`raps.sweep.results.trial_metrics`): final_success, best_success, final_return,
+`raps.sweep.results.trial_metrics`): final_success, best_success, final_return, best_return,
 {env_steps,wall_time,updates}_to_{0.5,0.9} (inf if never reached), final_env_steps, final_wall_time,
 final_updates, first_unique_primitives and final_unique_primitives (the evaluation policy's unique
 primitives per episode, at the first evaluation after the first update and at the last), min_final_usage
@@ -31,7 +31,8 @@ from raps.sweep import fields
 OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le, "~": None}
 CLAIM_KEYS = ("claim", "metric", "left", "op", "right", "tolerance", "over", "holds")
 METRICS = (
-    "final_success", "best_success", "final_return", "final_env_steps", "final_wall_time", "final_updates",
+    "final_success", "best_success", "final_return", "best_return",
+    "final_env_steps", "final_wall_time", "final_updates",
     "first_unique_primitives", "final_unique_primitives", "min_final_usage",
     *(f"{x}_to_{t}" for t in (0.5, 0.9) for x in ("env_steps", "wall_time", "updates")),
 )  # fmt: skip

@@ -126,11 +126,12 @@ def _save(plt, fig, path: Path, title: str) -> Path:
 def _plot_lines(ax, groups: dict[str, list[TrialRecord]], x: str, y: str, colors: dict) -> bool:
     drew = False
     for label, members in groups.items():
-        result = band([_series(r, x, y) for r in members])
+        series = [s for s in (_series(r, x, y) for r in members) if s[0]]  # pending trials: no rows
+        result = band(series)
         if result is None:
             continue
         grid, mean, std = result
-        ax.plot(grid, mean, color=colors[label], label=f"{label} (n={len(members)})")
+        ax.plot(grid, mean, color=colors[label], label=f"{label} (n={len(series)})")
         ax.fill_between(grid, mean - std, mean + std, color=colors[label], alpha=0.2)
         drew = True
     return drew
@@ -143,7 +144,10 @@ def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[Tri
     return out
 
 
-def plot_curves(sweep: dict, records: list[TrialRecord], out: Path, y: str = "eval_success") -> list[Path]:
+def plot_curves(
+    sweep: dict, records: list[TrialRecord], out: Path, y: str = "eval_success", stem: str = "curves"
+) -> list[Path]:
+    """`<stem>_<x>.png` for each x axis: mean +- std over seeds of `y`, one panel per task."""
     panel, lines = layout(sweep)
     panels = _panels(records, panel)
     colors = _colors(sorted(_by_line(records, lines)))
@@ -160,7 +164,7 @@ def plot_curves(sweep: dict, records: list[TrialRecord], out: Path, y: str = "ev
             axes[0].set_ylim(-0.05, 1.05)  # shared by every panel
         axes[0].legend(fontsize=7)
         paths.append(
-            _save(plt, fig, out / f"curves_{x}.png", f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}")
+            _save(plt, fig, out / f"{stem}_{x}.png", f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}")
         )
     return paths
 

@@ -43,7 +43,7 @@ def _pm(row: dict, name: str) -> str:
 
 def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
     """The summary as a markdown table: one row per cell, seeds done, failures, final and best success,
-    env steps to 0.5 and 0.9 (mean, and how many seeds reached it)."""
+    final eval return, env steps to 0.5 and 0.9 (mean, and how many seeds reached it)."""
     columns, rows = tables.summary_rows(sweep, records)
     cell_axes = columns[: columns.index("trials")]
     head = [
@@ -52,6 +52,7 @@ def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
         "failures",
         "final success",
         "best success",
+        "final return",
         "env steps to 0.5",
         "to 0.9",
     ]
@@ -70,6 +71,7 @@ def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
                 r["failures"],
                 _pm(r, "final_success"),
                 _pm(r, "best_success"),
+                _pm(r, "final_return"),
                 *reach,
             ]
         )
@@ -249,6 +251,16 @@ def reading_section(out: Path) -> list[str]:
     return [f"## Reading (written by hand: {READING})", "", *_demoted(text), ""]
 
 
+def _claims_use_return(directory: Path, sweep: dict) -> bool:
+    """Whether a claim of the sweep's experiment compares returns (then its return curves are drawn)."""
+    experiment, _ = _experiment(directory, sweep)
+    if experiment is None:
+        return False
+    metrics = [c.get("metric", "") for c in experiment.claims]
+    metrics += [c["right"].get("metric", "") for c in experiment.claims if isinstance(c.get("right"), dict)]
+    return any(str(m).endswith("_return") for m in metrics)
+
+
 def write_report(directory: Path, out: Path | None = None) -> Path:
     """Figures, REPORT.md and a copy of summary.csv for a sweep directory, in `out` (results.csv /
     summary.csv are refreshed first)."""
@@ -266,6 +278,8 @@ def write_report_with_figures(directory: Path, out: Path | None = None) -> tuple
     if (directory / "summary.csv").is_file() and out.resolve() != directory.resolve():
         shutil.copyfile(directory / "summary.csv", out / "summary.csv")  # the report's table, beside it
     figures = plot_curves(sweep, records, out)
+    if _claims_use_return(directory, sweep):
+        figures += plot_curves(sweep, records, out, y="eval_return", stem="return")
     usage = plot_usage(sweep, records, out)
     unique = plot_unique(sweep, records, out)
     figures += usage + ([unique] if unique else []) + [plot_final_bars(sweep, records, out)]

@@ -133,8 +133,11 @@ def trial_metrics(record: TrialRecord) -> dict[str, float]:
     if evals:
         success = [float(r["eval_success"]) for r in evals]
         out["final_success"], out["best_success"] = success[-1], max(success)
-        if _float(evals[-1].get("eval_return")) is not None:
-            out["final_return"] = float(evals[-1]["eval_return"])
+        returns = [_float(r.get("eval_return")) for r in evals]
+        if returns[-1] is not None:
+            out["final_return"] = returns[-1]
+        if any(v is not None for v in returns):
+            out["best_return"] = max(v for v in returns if v is not None)
         for thr in THRESHOLDS:
             first = next((r for r, s in zip(evals, success) if s >= thr), None)
             for x in X_AXES:
@@ -208,6 +211,9 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
     eval_names = sorted({n for r in records for n in r.evaluations})
     columns = [*cell_axes, "trials", "finished", "failures", "final_success_mean", "final_success_std"]
     columns += ["best_success_mean", "best_success_std"]
+    # The return is the measure where success is all-or-nothing over several subtasks (Kitchen
+    # multi-task: return out of 4) or the reward is dense.
+    columns += ["final_return_mean", "final_return_std", "best_return_mean", "best_return_std"]
     for thr in THRESHOLDS:
         columns.append(f"reached_{thr}")
         for x in X_AXES:
@@ -223,7 +229,7 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
         # Pending and unfinished trials of a sweep in progress are not failures.
         row["trials"], row["failures"] = len(members), sum(r.status == "failed" for r in members)
         row["finished"] = len(finished)
-        for name in ("final_success", "best_success"):
+        for name in ("final_success", "best_success", "final_return", "best_return"):
             _put(row, name, [m[name] for m in metrics if name in m])
         for thr in THRESHOLDS:
             reached = [m for m in metrics if math.isfinite(m.get(f"env_steps_to_{thr}", math.inf))]
