@@ -162,6 +162,23 @@ def _demo(options: Demo, _args: Sequence[str]) -> int:
     return 0
 
 
+def _trials_not_run(exp, options: Sweep) -> dict[str, str]:
+    """For --dry-run: the trials a real run with these flags would skip, and why (done in the resumed
+    sweep directory, or taken from a --reuse source)."""
+    from raps.sweep.archive import done_trial_ids, reusable_trials, sweep_label
+    from raps.sweep.runner import sweep_directory
+
+    trials = exp.trials()
+    done = done_trial_ids(sweep_directory(exp, Path(options.storage)), trials) if options.resume else set()
+    skip = dict.fromkeys(sorted(done), "done")
+    for source in options.reuse:
+        if not (Path(source) / "sweep.json").is_file():
+            raise ValueError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
+    for tid, (source, match) in reusable_trials(trials, [Path(r) for r in options.reuse], done).items():
+        skip[tid] = f"reused {sweep_label(source)}/{match}"
+    return skip
+
+
 def _sweep(options: Sweep, _args: Sequence[str]) -> int:
     import os
     import shlex
@@ -175,7 +192,8 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
     exp = load(options.file, options.scale)
     if options.dry_run:
         concurrency = options.max_concurrent or max(1, int((os.cpu_count() or 1) // exp.cpus))
-        print(dry_run_text(exp, concurrency=concurrency if options.address is None else None))
+        skip = _trials_not_run(exp, options)
+        print(dry_run_text(exp, concurrency=concurrency if options.address is None else None, skip=skip))
         return 0
     given = [options.file, "--scale", options.scale]
     for flag, value in (("--address", options.address), ("--max-concurrent", options.max_concurrent)):

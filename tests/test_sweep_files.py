@@ -611,6 +611,53 @@ def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_swe
     assert reuse_finished(directory, exp.trials(), [source]) == {}  # done now: nothing more to take
 
 
+def test_dry_run_leaves_reused_and_done_trials_out_of_its_estimate(tmp_path, capsys):
+    import yaml
+
+    from raps.cli import main
+
+    source = tmp_path / "single"
+    _fake_sweep(source, with_usage=False)  # 2 tasks x {primitives, raw} x 2 seeds, done
+    data = _data(
+        name="ablation",
+        base={"algo": "sac", "obs": "state", "total_steps": 20, "sac.batch_size": 16, "max_minutes": 1.0},
+    )
+    data["grid"] = {"task": ["metaworld-drawer-close", "metaworld-reach"], "dummy": ["3dof", "none"]}
+    path = tmp_path / "ablation.yaml"
+    path.write_text(yaml.safe_dump(data))
+    storage = tmp_path / "storage"
+    argv = ["sweep", str(path), "--dry-run", "--storage", str(storage), "--max-concurrent", "1"]
+
+    assert main(argv) == 0  # nothing to skip: all 8 trials are estimated
+    assert "8 trials over" in (out := capsys.readouterr().out) and "estimate: " in out
+    assert "not run" not in out
+
+    assert main([*argv, "--reuse", str(source)]) == 0
+    out = capsys.readouterr().out
+    assert "8 trials, 4 to run" in out and "estimate for the 4 trials to run: " in out
+    reused = [line.split()[0] for line in out.splitlines() if "(reused unit-cpu/" in line]
+    exp = load(path, "cpu")  # as the command reads it (the file's grid order names the trials)
+    assert sorted(reused) == sorted(t.id for t in exp.trials() if t.params["dummy"] == "3dof")
+    from raps.cli import _trials_not_run
+    from raps.cli import parse as parse_argv
+    from raps.sweep.cost import estimate
+
+    skip = _trials_not_run(exp, parse_argv([*argv, "--reuse", str(source)]))
+    (_, everything), (_, left) = estimate(exp), estimate(exp, skip)
+    assert left["to_run"] == 4 and left["trial_hours"] == pytest.approx(everything["trial_hours"] / 2)
+
+    # A resumed sweep whose four 3-DOF trials are done: those are skipped as done, not reused again.
+    from raps.sweep.archive import reuse_finished
+
+    reuse_finished(storage / "ablation-cpu", exp.trials(), [source])
+    assert main([*argv, "--resume", "--reuse", str(source)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("(done: not run)") == 4 and "(reused" not in out and "4 to run" in out
+
+    assert main([*argv, "--reuse", str(tmp_path / "nothing")]) == 2
+    assert "--reuse" in capsys.readouterr().err
+
+
 def test_first_unique_primitives_is_taken_after_learning_began():
     from raps.sweep.results import TrialRecord, trial_metrics
 

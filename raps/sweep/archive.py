@@ -117,19 +117,18 @@ def _source_configs(source: Path) -> dict[str, tuple]:
     return out
 
 
-def reuse_finished(directory: Path, trials: list, sources: list[Path]) -> dict[str, str]:
-    """Copy in, as done, each trial of this sweep that is not done yet and whose train config and
-    evaluations equal a finished trial's in one of `sources` (sweep directories or archives), so that
-    the same run is never trained twice across experiments (e.g. an ablation's default arm, which is
-    the single-task sweep's primitive cell). Only the records and metrics are copied, not checkpoints.
-    Returns {trial id: "<source sweep>/<source trial id>"}."""
+def reusable_trials(
+    trials: list, sources: list[Path], done: set[str] = frozenset()
+) -> dict[str, tuple[Path, str]]:
+    """Which of `trials` (those not in `done`) a finished trial of `sources` already ran: the same
+    train config and the same evaluations. The first source that has one wins. Reads only; returns
+    {trial id: (source directory, source trial id)}."""
     import dataclasses
 
     from raps.sweep import fields
 
-    directory = Path(directory)
-    pending = [t for t in trials if not (directory / "trials" / t.id / trial_files.DONE).exists()]
-    reused: dict[str, str] = {}
+    pending = [t for t in trials if t.id not in done]
+    found: dict[str, tuple[Path, str]] = {}
     for source in map(Path, sources):
         source = source.resolve()
         if not pending:
@@ -139,16 +138,39 @@ def reuse_finished(directory: Path, trials: list, sources: list[Path]) -> dict[s
             config = fields.build_config(trial.overrides)
             wanted = [dataclasses.asdict(e) for e in trial.evaluations]
             match = next((t for t, (c, e) in finished.items() if c == config and e == wanted), None)
-            if match is None:
-                continue
-            state, run = directory / "trials" / trial.id, directory / "runs" / trial.id
-            for path in (state, run):  # an earlier attempt of this sweep: set aside, never deleted
-                if path.exists():
-                    path.rename(path.with_name(f"{path.name}.before-reuse-{int(time.time())}"))
-            _copy_trial(source, directory, match, source, dst_id=trial.id)
-            info = trial_files.read_json(state / trial_files.TRIAL, {}) or {}
-            info.update({"id": trial.id, "reused_from": {"sweep": source.name, "trial": match}})
-            trial_files.write_json(state / trial_files.TRIAL, info)
-            reused[trial.id] = f"{source.name}/{match}"
-            pending.remove(trial)
+            if match is not None:
+                found[trial.id] = (source, match)
+                pending.remove(trial)
+    return found
+
+
+def sweep_label(source: Path) -> str:
+    """A sweep's name as its live directory has it (<name>-<scale>), for its archive too."""
+    sweep = trial_files.read_json(Path(source) / "sweep.json", {}) or {}
+    return f"{sweep['name']}-{sweep['scale']}" if "name" in sweep and "scale" in sweep else Path(source).name
+
+
+def done_trial_ids(directory: Path, trials: list) -> set[str]:
+    """The trials of `trials` that are done in the sweep directory (none when it does not exist)."""
+    return {t.id for t in trials if (Path(directory) / "trials" / t.id / trial_files.DONE).exists()}
+
+
+def reuse_finished(directory: Path, trials: list, sources: list[Path]) -> dict[str, str]:
+    """Copy in, as done, each trial of this sweep that is not done yet and whose train config and
+    evaluations equal a finished trial's in one of `sources` (sweep directories or archives), so that
+    the same run is never trained twice across experiments (e.g. an ablation's default arm, which is
+    the single-task sweep's primitive cell). Only the records and metrics are copied, not checkpoints.
+    Returns {trial id: "<source sweep>/<source trial id>"}."""
+    directory = Path(directory)
+    reused: dict[str, str] = {}
+    for tid, (source, match) in reusable_trials(trials, sources, done_trial_ids(directory, trials)).items():
+        state, run = directory / "trials" / tid, directory / "runs" / tid
+        for path in (state, run):  # an earlier attempt of this sweep: set aside, never deleted
+            if path.exists():
+                path.rename(path.with_name(f"{path.name}.before-reuse-{int(time.time())}"))
+        _copy_trial(source, directory, match, source, dst_id=tid)
+        info = trial_files.read_json(state / trial_files.TRIAL, {}) or {}
+        info.update({"id": tid, "reused_from": {"sweep": sweep_label(source), "trial": match}})
+        trial_files.write_json(state / trial_files.TRIAL, info)
+        reused[tid] = f"{sweep_label(source)}/{match}"
     return reused

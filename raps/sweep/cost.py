@@ -143,13 +143,17 @@ def trial_cost(trial: Trial) -> TrialCost:
     return TrialCost(trial, cfg.total_steps, seconds, budget, f"{rate.steps_per_s:g} steps/s: {rate.source}")
 
 
-def estimate(exp: Experiment) -> tuple[list[TrialCost], dict]:
+def estimate(exp: Experiment, skip: dict[str, str] | None = None) -> tuple[list[TrialCost], dict]:
+    """Each trial's cost, and the totals over the trials that would run (those not in `skip`)."""
+    skip = skip or {}
     costs = [trial_cost(t) for t in exp.trials()]
-    known = [c.seconds for c in costs if c.seconds is not None]
+    to_run = [c for c in costs if c.trial.id not in skip]
+    known = [c.seconds for c in to_run if c.seconds is not None]
     hours = sum(known) / 3600.0
     totals = {
         "trials": len(costs),
-        "unknown": len(costs) - len(known),
+        "to_run": len(to_run),
+        "unknown": len(to_run) - len(known),
         "trial_hours": hours,
         "cpu_hours": hours * exp.cpus,
         "gpu_hours": hours * exp.gpus,
@@ -157,11 +161,15 @@ def estimate(exp: Experiment) -> tuple[list[TrialCost], dict]:
     return costs, totals
 
 
-def dry_run_text(exp: Experiment, concurrency: int | None = None) -> str:
-    """The trials and their estimated cost, as `raps sweep --dry-run` prints them."""
-    costs, totals = estimate(exp)
+def dry_run_text(exp: Experiment, concurrency: int | None = None, skip: dict[str, str] | None = None) -> str:
+    """The trials and their estimated cost, as `raps sweep --dry-run` prints them. `skip` maps the
+    trials that would not run to why ("done" for a resumed sweep, "reused <sweep>/<trial>" for
+    `--reuse`); they are listed but left out of the estimate."""
+    skip = skip or {}
+    costs, totals = estimate(exp, skip)
+    left = f", {totals['to_run']} to run" if skip else ""
     lines = [
-        f"experiment {exp.name}, scale {exp.scale}: {len(costs)} trials over "
+        f"experiment {exp.name}, scale {exp.scale}: {len(costs)} trials{left} over "
         f"{', '.join(exp.axes) or 'no axes'}; per trial {exp.cpus:g} CPU, {exp.gpus:g} GPU; "
         f"{exp.max_failures} retries",
         "",
@@ -169,14 +177,17 @@ def dry_run_text(exp: Experiment, concurrency: int | None = None) -> str:
     ]
     for c in costs:
         hours = "?" if c.seconds is None else f"{c.seconds / 3600:.2f}"
-        lines.append(f"{c.trial.id:<60} {c.budget:<24} {hours:>7}")
+        why = f"  ({skip[c.trial.id]}: not run)" if c.trial.id in skip else ""
+        lines.append(f"{c.trial.id:<60} {c.budget:<24} {hours:>7}{why}")
     lines += ["", "rates used (env steps/s of one trial on one CPU):"]
-    for source in sorted({c.source for c in costs}):
+    for source in sorted({c.source for c in costs if c.trial.id not in skip}):
         lines.append(f"  - {source}")
     unknown = f" (+ {totals['unknown']} trials with no measured rate)" if totals["unknown"] else ""
+    of = f" for the {totals['to_run']} trials to run" if skip else ""
     lines += [
         "",
-        f"estimate: {totals['trial_hours']:.1f} trial-hours{unknown}: {totals['cpu_hours']:.1f} CPU-hours, "
+        f"estimate{of}: {totals['trial_hours']:.1f} trial-hours{unknown}: "
+        f"{totals['cpu_hours']:.1f} CPU-hours, "
         f"{totals['gpu_hours']:.1f} GPU-hours (at the CPU rates: an upper bound for GPU trials)",
     ]
     if concurrency:
