@@ -171,9 +171,6 @@ def _trials_not_run(exp, options: Sweep) -> dict[str, str]:
     trials = exp.trials()
     done = done_trial_ids(sweep_directory(exp, Path(options.storage)), trials) if options.resume else set()
     skip = dict.fromkeys(sorted(done), "done")
-    for source in options.reuse:
-        if not (Path(source) / "sweep.json").is_file():
-            raise ValueError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
     for tid, (source, match) in reusable_trials(trials, [Path(r) for r in options.reuse], done).items():
         skip[tid] = f"reused {sweep_label(source)}/{match}"
     return skip

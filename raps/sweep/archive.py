@@ -127,13 +127,11 @@ def reusable_trials(
 
     from raps.sweep import fields
 
+    # Every source is read first, so a bad one is an error even when nothing is left to take.
+    finished_by_source = {Path(s).resolve(): _source_configs(Path(s)) for s in sources}
     pending = [t for t in trials if t.id not in done]
     found: dict[str, tuple[Path, str]] = {}
-    for source in map(Path, sources):
-        source = source.resolve()
-        if not pending:
-            break
-        finished = _source_configs(source)
+    for source, finished in finished_by_source.items():
         for trial in list(pending):
             config = fields.build_config(trial.overrides)
             wanted = [dataclasses.asdict(e) for e in trial.evaluations]
@@ -170,7 +168,8 @@ def reuse_finished(directory: Path, trials: list, sources: list[Path]) -> dict[s
                 path.rename(path.with_name(f"{path.name}.before-reuse-{int(time.time())}"))
         _copy_trial(source, directory, match, source, dst_id=tid)
         info = trial_files.read_json(state / trial_files.TRIAL, {}) or {}
-        info.update({"id": tid, "reused_from": {"sweep": sweep_label(source), "trial": match}})
+        label = sweep_label(source)
+        info.update({"id": tid, "reused_from": {"sweep": label, "trial": match}})
         trial_files.write_json(state / trial_files.TRIAL, info)
-        reused[tid] = f"{sweep_label(source)}/{match}"
+        reused[tid] = f"{label}/{match}"
     return reused
