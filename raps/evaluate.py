@@ -85,6 +85,9 @@ def evaluate_run(ec: EvalConfig) -> dict:
         "primitive calls: "
         + ", ".join(f"{k} {v}" for k, v in sorted(stats["usage"].items(), key=lambda kv: -kv[1]))
     )
+    if "completed_tasks" in stats:  # multi-task: which subtasks the policy collects
+        shares = ", ".join(f"{k} {v:.2f}" for k, v in stats["completed_tasks"].items()) or "none"
+        print(f"subtasks completed (share of episodes): {shares}")
     return stats
 
 

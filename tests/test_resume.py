@@ -2,6 +2,7 @@
 uninterrupted one (SAC, PPO, Dreamer; with primitive exploration and exploring starts), budgets grow."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -25,15 +26,28 @@ def test_resume_equals_uninterrupted(tmp_path, algo):
         a = torch.load(full / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
         b = torch.load(part / "checkpoints" / "step_80" / "agent.pt", weights_only=False)["params"]
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-        return
+    else:
+        from raps.agents.sb3.models import algo_class
 
-    from raps.agents.sb3.models import algo_class
+        cls = algo_class(algo)
+        a = cls.load(full / "checkpoints" / "step_80" / "model.zip", device="cpu")
+        b = cls.load(part / "checkpoints" / "step_80" / "model.zip", device="cpu")
+        for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+            assert ka == kb and torch.equal(va, vb), ka
 
-    cls = algo_class(algo)
-    a = cls.load(sorted((full / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
-    b = cls.load(sorted((part / "checkpoints").glob("step_80"))[0] / "model.zip", device="cpu")
-    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
-        assert ka == kb and torch.equal(va, vb), ka
+    # Every checkpoint keeps its policy; only the latest keeps the replay that a resume reads.
+    policy, replay = {"sac": ("model.zip", "replay_buffer.pkl"), "dreamer": ("agent.pt", "replay.pkl")}.get(
+        algo, ("model.zip", None)
+    )
+    ckpts = [full / "checkpoints" / f"step_{n}" for n in (20, 40, 60, 80)]
+    assert sorted((full / "checkpoints").iterdir()) == sorted(ckpts)
+    assert all((c / policy).exists() for c in ckpts)
+    if replay is not None:
+        assert [(c / replay).exists() for c in ckpts] == [False, False, False, True]
+        # Without the latest checkpoint an exact resume is impossible, and says so.
+        shutil.rmtree(ckpts[-1])
+        with pytest.raises(FileNotFoundError, match="only a run's latest checkpoint keeps"):
+            train(tiny(tmp_path / "full", algo, "primitives", total=80, resume=True))
 
 
 def test_existing_run_is_never_overwritten(tmp_path):

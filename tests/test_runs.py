@@ -16,6 +16,7 @@ from raps.runs import (
     Schedule,
     config_from_json,
     config_to_json,
+    drop_superseded,
     latest_checkpoint,
     prepare_run_dir,
     read_counters,
@@ -209,6 +210,39 @@ def test_recorder_writes_rows_evaluates_checkpoints_and_keeps_the_best(tmp_path)
     resumed.add_steps(50, ["grasp"] * 10)
     resumed.boundary(30, since=20)
     assert _rows(tmp_path)[-1]["usage_grasp"] == "20" and resumed.best["return_mean"] == 3.0
+
+
+class BufferedLearner(FakeLearner):
+    resume_files = ("buffer.pkl",)
+
+    def save_checkpoint(self, path):
+        (path / "buffer.pkl").write_text("transitions")
+        return super().save_checkpoint(path)
+
+
+def test_only_the_latest_checkpoint_keeps_the_replay_buffer(tmp_path):
+    rec = _recorder(tmp_path, BufferedLearner([1.0, 2.0, 3.0]), keep_best=False)
+    for step in (20, 40, 60):
+        rec.add_steps(50, ["grasp"] * 10)
+        rec.boundary(step, since=step - 20)
+    ckpts = [tmp_path / "checkpoints" / f"step_{n}" for n in (20, 40, 60)]
+    assert [(c / "buffer.pkl").exists() for c in ckpts] == [False, False, True]
+    assert all((c / "weights").exists() and (c / "counters.json").exists() for c in ckpts)
+
+
+def test_drop_superseded_leaves_incomplete_and_later_checkpoints_alone(tmp_path):
+    def ckpt(step, complete=True):
+        path = tmp_path / "checkpoints" / f"step_{step}"
+        path.mkdir(parents=True)
+        (path / "buffer.pkl").write_text("b")
+        if complete:
+            (path / "counters.json").write_text("{}")
+        return path
+
+    old, broken, latest, later = ckpt(10), ckpt(15, complete=False), ckpt(20), ckpt(30, complete=False)
+    assert drop_superseded(tmp_path, later, ("buffer.pkl",)) == []  # an interrupted write deletes nothing
+    assert drop_superseded(tmp_path, latest, ("buffer.pkl",)) == [old / "buffer.pkl"]
+    assert [(c / "buffer.pkl").exists() for c in (old, broken, latest, later)] == [False, True, True, True]
 
 
 def test_recorder_without_best_policy_and_its_time_budget(tmp_path):

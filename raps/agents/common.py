@@ -22,11 +22,16 @@ def video_env_kwargs(control: str) -> dict:
     }
 
 
-def summarize(episodes: list[tuple[float, bool, list[str]]]) -> dict:
-    """(return, success, primitives used) per episode -> mean/std return, success rate, usage analytics."""
+def summarize(
+    episodes: list[tuple[float, bool, list[str]]], completed: list[list[str]] | None = None
+) -> dict:
+    """(return, success, primitives used) per episode -> mean/std return, success rate, usage analytics.
+
+    `completed`: multi-task only, each episode's completed subtasks (its last `info["completed_tasks"]`);
+    adds "completed_tasks", the share of episodes that completed each subtask seen, most often first."""
     returns = [r for r, _, _ in episodes]
     usage = Counter(name for _, _, used in episodes for name in used)
-    return {
+    stats = {
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
         "success": float(np.mean([s for _, s, _ in episodes])),
@@ -34,6 +39,12 @@ def summarize(episodes: list[tuple[float, bool, list[str]]]) -> dict:
         "unique_per_episode": float(np.mean([len(set(used)) for _, _, used in episodes])),
         "episodes": len(episodes),
     }
+    if completed is not None:
+        counts = Counter(name for names in completed for name in set(names))
+        stats["completed_tasks"] = {
+            name: n / len(episodes) for name, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+        }
+    return stats
 
 
 def save_video(frames: list, run: Path, step: int, success: float) -> Path:

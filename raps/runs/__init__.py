@@ -1,7 +1,8 @@
 """The run layer: what a training run keeps on disk and how it is recorded, for every algorithm.
 
 - `directory`: the run directory (create, resume, move aside) and the config's JSON round trip
-- `checkpoints`: checkpoint directories, the latest-complete-checkpoint rule, counters, RNG state
+- `checkpoints`: checkpoint directories, the latest-complete-checkpoint rule, counters, RNG state,
+  replay buffers kept in the latest checkpoint only
 - `metrics`: metrics.csv and its column names
 - `recorder`: `RunRecorder`, the bookkeeping both trainers share (metrics rows, TensorBoard scalars,
   progress output, counters, when to evaluate and checkpoint)
@@ -12,6 +13,7 @@ at import time.
 
 from raps.runs.checkpoints import (
     checkpoint_step,
+    drop_superseded,
     latest_checkpoint,
     read_counters,
     rng_state,
@@ -30,6 +32,7 @@ __all__ = [
     "checkpoint_step",
     "config_from_json",
     "config_to_json",
+    "drop_superseded",
     "eval_usage_row",
     "eval_usage_tag",
     "latest_checkpoint",

@@ -40,6 +40,28 @@ def write_checkpoint(run: Path, step: int, write_files: Callable[[Path], dict], 
     return path
 
 
+def drop_superseded(run: Path, latest: Path, names: tuple[str, ...]) -> list[Path]:
+    """Delete the files `names` (a learner's replay buffer: only a resume from that very checkpoint
+    reads it, and resume starts from the latest) from every complete checkpoint before `latest`, once
+    `latest` is complete. Policies and counters stay. A replay buffer is saved at its full preallocated
+    size (~0.45 GB for SAC's 1M transitions of Kitchen state), so keeping one per checkpoint fills a disk
+    within a sweep. Returns the deleted paths."""
+    if not names or not (Path(latest) / COUNTERS).exists():
+        return []
+    step = checkpoint_step(latest)
+    deleted = []
+    for ckpt in (Path(run) / "checkpoints").glob("step_*"):
+        if not ckpt.name.split("_")[1].isdigit() or checkpoint_step(ckpt) >= step:
+            continue
+        if not (ckpt / COUNTERS).exists():  # an interrupted write: not a checkpoint, left as found
+            continue
+        for name in names:
+            if (ckpt / name).exists():
+                (ckpt / name).unlink()
+                deleted.append(ckpt / name)
+    return deleted
+
+
 def read_counters(checkpoint: Path) -> dict:
     return json.loads((Path(checkpoint) / COUNTERS).read_text())
 

@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from raps.runs.checkpoints import write_checkpoint
+from raps.runs.checkpoints import drop_superseded, write_checkpoint
 from raps.runs.metrics import MetricsLog, eval_usage_row, eval_usage_tag
 
 
@@ -34,6 +34,10 @@ class Learner(Protocol):
 
     def save_policy(self, path: Path) -> None:
         """Write the policy alone into the directory `path` (kept as the run's best)."""
+
+    #: Checkpoint files that only a resume from that checkpoint reads (the replay buffer): kept in the
+    #: latest checkpoint only (`raps.runs.checkpoints.drop_superseded`). Optional; default none.
+    resume_files: tuple[str, ...]
 
 
 class ScalarSink(Protocol):
@@ -176,7 +180,8 @@ class RunRecorder:
         if evaluated or s.due(s.log_every, step, since):
             self.write_row(step, evaluated)
         if final or s.due(s.checkpoint_every, step, since):
-            write_checkpoint(self.run, step, self.learner.save_checkpoint, self.counters(step))
+            latest = write_checkpoint(self.run, step, self.learner.save_checkpoint, self.counters(step))
+            drop_superseded(self.run, latest, getattr(self.learner, "resume_files", ()))
         self.done_step = step
 
     def keep_if_best(self, step: int) -> None:

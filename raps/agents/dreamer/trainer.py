@@ -97,6 +97,8 @@ def run_episodes(
             st["success"] = st["success"] or bool(info["success"])
             st["usage"].append(info["primitive"])
             st["low_level_steps"] += int(info["low_level_steps"])
+            if "completed_tasks" in info:
+                st["completed_tasks"] = info["completed_tasks"]
             if frames is not None and i == 0:
                 frames += env.render()
     out = []
@@ -120,16 +122,20 @@ def _to_torch(batch: dict, device: str) -> dict:
 
 
 def evaluate(agent: Dreamer, env, episodes: int) -> dict:
-    results = []
+    results, completed = [], []
     for _ in range(episodes):
         _, st = run_episode(env, agent, np.random.default_rng(0), explore=False)
         results.append((st["return"], st["success"], st["usage"]))
-    return summarize(results)
+        if "completed_tasks" in st:
+            completed.append(st["completed_tasks"])
+    return summarize(results, completed if completed else None)
 
 
 class DreamerLearner:
     """The recorder's view of Dreamer: evaluation on `eval_env`, updates, and checkpoint files (model and
     optimizers, replay, the prefill generator and torch's)."""
+
+    resume_files = ("replay.pkl",)
 
     def __init__(
         self, agent: Dreamer, replay: EpisodeReplay, rng: np.random.Generator, eval_env, episodes: int
@@ -216,6 +222,11 @@ def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeRep
     state = torch.load(ckpt / "agent.pt", weights_only=False)
     agent.load_state_dict(state["params"])
     agent.load_optim_state(state["optim"])
+    if not (ckpt / "replay.pkl").exists():
+        raise FileNotFoundError(
+            f"{ckpt} has no replay.pkl: only a run's latest checkpoint keeps its replay, so an exact "
+            "resume continues from the latest one (was a later checkpoint deleted?)"
+        )
     with open(ckpt / "replay.pkl", "rb") as f:
         replay = pickle.load(f)
     rng.bit_generator.state = state["prefill_rng"]

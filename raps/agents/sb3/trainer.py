@@ -65,7 +65,7 @@ def usage_names(venv, control: str) -> list[str]:
 
 def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
     """Deterministic-policy episodes on `venv` (one env). Returns return/success stats and usage."""
-    results = []
+    results, completed = [], []
     for _ in range(episodes):
         obs = venv.reset()
         done, ret, success, used = False, 0.0, False, []
@@ -79,7 +79,9 @@ def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
             if frames is not None:
                 frames += venv.env_method("render", indices=0)[0]
         results.append((ret, success, used))
-    return summarize(results)
+        if "completed_tasks" in infos[0]:
+            completed.append(infos[0]["completed_tasks"])
+    return summarize(results, completed if completed else None)
 
 
 def _start_wrappers(venv) -> list[RandomStart]:
@@ -91,6 +93,8 @@ def _start_wrappers(venv) -> list[RandomStart]:
 class SB3Learner:
     """The recorder's view of an SB3 model: evaluation on `eval_venv`, updates, checkpoint files (model,
     replay buffer, every generator it draws from) and the policy alone for <run>/best."""
+
+    resume_files = ("replay_buffer.pkl",)
 
     def __init__(self, model, eval_venv, episodes: int):
         self.model, self.eval_venv, self.episodes = model, eval_venv, episodes
@@ -187,7 +191,12 @@ def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
     # The run's config decides SAC's options, also over a checkpoint saved before the model kept them.
     options = sac_options(cfg.sac, **layout) if cfg.algo == "sac" else {}
     model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device, **options)
-    if (ckpt / "replay_buffer.pkl").exists():
+    if getattr(model, "replay_buffer", None) is not None:  # SAC: its checkpoints hold the buffer
+        if not (ckpt / "replay_buffer.pkl").exists():
+            raise FileNotFoundError(
+                f"{ckpt} has no replay_buffer.pkl: only a run's latest checkpoint keeps its replay buffer, "
+                "so an exact resume continues from the latest one (was a later checkpoint deleted?)"
+            )
         model.load_replay_buffer(ckpt / "replay_buffer.pkl")
     counters = read_counters(ckpt)
     _restore_rng(ckpt, model, venv)
