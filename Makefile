@@ -15,7 +15,7 @@ demo: setup
 	$(VENV)/bin/raps demo
 
 test: setup
-	$(PY) -m pytest -q --durations=25
+	$(PY) -m pytest -q -n auto --dist loadgroup --durations=25
 
 lint: setup
 	$(VENV)/bin/ruff check raps tests && $(VENV)/bin/ruff format --check raps tests

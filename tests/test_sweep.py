@@ -21,6 +21,8 @@ import pytest
 
 from raps.bench.common import machine
 
+pytestmark = pytest.mark.xdist_group("ray")  # one worker runs every Ray test, one after another
+
 pytest.importorskip("ray")
 pytest.importorskip("yaml")
 
