@@ -6,6 +6,9 @@ import json
 import pytest
 from tiny_run import TASK
 
+# The learning benchmark runs a local Ray sweep: on the Ray tests' pytest-xdist worker, never beside them.
+pytestmark = pytest.mark.xdist_group("ray")
+
 
 @pytest.mark.parametrize(
     "tasks,reward,extra,match",

@@ -7,6 +7,7 @@ import zipfile
 import pytest
 from tiny_run import rows, tiny
 
+from raps.runs import latest_checkpoint
 from raps.train import train
 
 pytestmark = pytest.mark.train_smoke  # every test here trains
@@ -28,7 +29,7 @@ def test_train_writes_every_artifact(tmp_path, algo, control):
         0.8 if control == "primitives" else 0.99
     )
     assert list((run / "tb").glob("events.out.tfevents.*"))
-    ckpt = sorted((run / "checkpoints").glob("step_*"))[-1]
+    ckpt = latest_checkpoint(run)
     files = {p.name for p in ckpt.iterdir()}
     if algo == "dreamer":
         assert {"agent.pt", "replay.pkl", "counters.json"} <= files

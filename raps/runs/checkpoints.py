@@ -36,7 +36,11 @@ def write_checkpoint(run: Path, step: int, write_files: Callable[[Path], dict], 
     path = checkpoint_dir(run, step)
     path.mkdir(parents=True, exist_ok=True)
     extra = write_files(path)
-    (path / COUNTERS).write_text(json.dumps({**counters, **(extra or {})}))
+    # Written aside and renamed: a full disk or a kill mid-write leaves no partial counters.json that
+    # would make the checkpoint look complete.
+    tmp = path / (COUNTERS + ".tmp")
+    tmp.write_text(json.dumps({**counters, **(extra or {})}))
+    tmp.replace(path / COUNTERS)
     return path
 
 

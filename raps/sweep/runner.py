@@ -154,6 +154,9 @@ def connect(options: SweepOptions) -> dict:
     if options.address is None:
         try:
             ray.init(
+                # A new local instance, also where `ray start` or another process left a cluster
+                # running (Ray would join it, and refuse num_cpus there); --address joins one.
+                address="local",
                 num_cpus=options.num_cpus or os.cpu_count(),
                 include_dashboard=False,
                 object_store_memory=128 * 2**20,  # trials pass nothing through the object store
