@@ -28,7 +28,8 @@ def summarize(
     """(return, success, primitives used) per episode -> mean/std return, success rate, usage analytics.
 
     `completed`: multi-task only, each episode's completed subtasks (its last `info["completed_tasks"]`);
-    adds "completed_tasks", the share of episodes that completed each subtask seen, most often first."""
+    when given (non-empty), adds "completed_tasks": the share of episodes that completed each subtask
+    seen, most often first."""
     returns = [r for r, _, _ in episodes]
     usage = Counter(name for _, _, used in episodes for name in used)
     stats = {
@@ -39,7 +40,7 @@ def summarize(
         "unique_per_episode": float(np.mean([len(set(used)) for _, _, used in episodes])),
         "episodes": len(episodes),
     }
-    if completed is not None:
+    if completed:
         counts = Counter(name for names in completed for name in set(names))
         stats["completed_tasks"] = {
             name: n / len(episodes) for name, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))

@@ -23,10 +23,15 @@ def checkpoint_step(checkpoint: Path) -> int:
     return int(Path(checkpoint).name.split("_")[1])
 
 
-def latest_checkpoint(run: Path) -> Path | None:
-    """The run's last complete checkpoint (one whose counters were written), or None."""
+def complete_checkpoints(run: Path) -> list[Path]:
+    """The run's complete checkpoints (those whose counters were written), by step."""
     ckpts = sorted((Path(run) / "checkpoints").glob("step_*"), key=checkpoint_step)
-    complete = [c for c in ckpts if (c / COUNTERS).exists()]
+    return [c for c in ckpts if (c / COUNTERS).exists()]
+
+
+def latest_checkpoint(run: Path) -> Path | None:
+    """The run's last complete checkpoint, or None."""
+    complete = complete_checkpoints(run)
     return complete[-1] if complete else None
 
 
@@ -54,16 +59,24 @@ def drop_superseded(run: Path, latest: Path, names: tuple[str, ...]) -> list[Pat
         return []
     step = checkpoint_step(latest)
     deleted = []
-    for ckpt in (Path(run) / "checkpoints").glob("step_*"):
-        if not ckpt.name.split("_")[1].isdigit() or checkpoint_step(ckpt) >= step:
-            continue
-        if not (ckpt / COUNTERS).exists():  # an interrupted write: not a checkpoint, left as found
-            continue
-        for name in names:
+    for ckpt in complete_checkpoints(run):  # an interrupted write is not a checkpoint: left as found
+        for name in names if checkpoint_step(ckpt) < step else ():
             if (ckpt / name).exists():
                 (ckpt / name).unlink()
                 deleted.append(ckpt / name)
     return deleted
+
+
+def resume_file(checkpoint: Path, name: str) -> Path:
+    """`checkpoint / name`, a file only the latest checkpoint keeps (`drop_superseded`); a clear error
+    where it is gone."""
+    path = Path(checkpoint) / name
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{checkpoint} has no {name}: only a run's latest checkpoint keeps it, so an exact resume "
+            "continues from the latest one (was a later checkpoint deleted?)"
+        )
+    return path
 
 
 def read_counters(checkpoint: Path) -> dict:

@@ -13,7 +13,7 @@ import torch
 from raps.agents.common import make_env, make_recorder, save_video, summarize, video_env_kwargs
 from raps.agents.config import Derived, TrainConfig
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
-from raps.runs import TensorBoardScalars, checkpoint_step, latest_checkpoint, read_counters
+from raps.runs import TensorBoardScalars, checkpoint_step, latest_checkpoint, read_counters, resume_file
 
 
 class EpisodeReplay:
@@ -128,7 +128,7 @@ def evaluate(agent: Dreamer, env, episodes: int) -> dict:
         results.append((st["return"], st["success"], st["usage"]))
         if "completed_tasks" in st:
             completed.append(st["completed_tasks"])
-    return summarize(results, completed if completed else None)
+    return summarize(results, completed)
 
 
 class DreamerLearner:
@@ -222,12 +222,7 @@ def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeRep
     state = torch.load(ckpt / "agent.pt", weights_only=False)
     agent.load_state_dict(state["params"])
     agent.load_optim_state(state["optim"])
-    if not (ckpt / "replay.pkl").exists():
-        raise FileNotFoundError(
-            f"{ckpt} has no replay.pkl: only a run's latest checkpoint keeps its replay, so an exact "
-            "resume continues from the latest one (was a later checkpoint deleted?)"
-        )
-    with open(ckpt / "replay.pkl", "rb") as f:
+    with open(resume_file(ckpt, "replay.pkl"), "rb") as f:
         replay = pickle.load(f)
     rng.bit_generator.state = state["prefill_rng"]
     torch.set_rng_state(state["torch_rng"])

@@ -23,7 +23,14 @@ from raps.agents.common import (
 )
 from raps.agents.config import Derived, TrainConfig
 from raps.agents.sb3.models import algo_class, make_ppo, make_sac, sac_options
-from raps.runs import RunRecorder, latest_checkpoint, read_counters, rng_state, set_rng_state
+from raps.runs import (
+    RunRecorder,
+    latest_checkpoint,
+    read_counters,
+    resume_file,
+    rng_state,
+    set_rng_state,
+)
 
 
 def make_vec_env(
@@ -81,7 +88,7 @@ def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
         results.append((ret, success, used))
         if "completed_tasks" in infos[0]:
             completed.append(infos[0]["completed_tasks"])
-    return summarize(results, completed if completed else None)
+    return summarize(results, completed)
 
 
 def _start_wrappers(venv) -> list[RandomStart]:
@@ -192,12 +199,7 @@ def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
     options = sac_options(cfg.sac, **layout) if cfg.algo == "sac" else {}
     model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device, **options)
     if getattr(model, "replay_buffer", None) is not None:  # SAC: its checkpoints hold the buffer
-        if not (ckpt / "replay_buffer.pkl").exists():
-            raise FileNotFoundError(
-                f"{ckpt} has no replay_buffer.pkl: only a run's latest checkpoint keeps its replay buffer, "
-                "so an exact resume continues from the latest one (was a later checkpoint deleted?)"
-            )
-        model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        model.load_replay_buffer(resume_file(ckpt, "replay_buffer.pkl"))
     counters = read_counters(ckpt)
     _restore_rng(ckpt, model, venv)
     if cfg.algo == "sac":
