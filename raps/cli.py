@@ -182,8 +182,9 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
 
     from raps.sweep.cost import dry_run_text
     from raps.sweep.experiment import load
-    from raps.sweep.runner import SweepOptions, run_sweep
+    from raps.sweep.runner import SweepOptions, check_storage, run_sweep
 
+    check_storage(options.storage)  # on the text: Path("s3://b/x") would be the directory s3:/b/x
     if options.max_concurrent is not None:
         _check_positive("max-concurrent", options.max_concurrent)
     exp = load(options.file, options.scale)

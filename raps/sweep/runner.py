@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import re
 import shutil
 import socket
 import threading
@@ -74,13 +75,19 @@ def sweep_directory(exp: Experiment, storage: Path) -> Path:
     return Path(storage).expanduser().resolve() / f"{exp.name}-{exp.scale}"
 
 
-def _check_storage(storage) -> None:
+#: A URI's scheme (`s3://`, `gs://`, `file://`, ...), also once `Path` has collapsed its `//` to `/`.
+_URI = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]+:/")
+
+
+def check_storage(storage: str | Path) -> None:
+    """A sweep's storage must be a file system path: SweepError for a URI (`s3://bucket/x`), which
+    `Path` would otherwise turn into the relative directory `s3:/bucket/x`."""
     text = str(storage)
-    if "://" in text and not text.startswith("file://"):
+    if _URI.match(text):
         raise SweepError(
             f"--storage {text}: run directories are written by raps train on the node that runs each "
-            "trial, so the storage must be a file system path (shared by every node on a cluster); "
-            "URIs such as s3:// are not supported"
+            "trial, so the storage must be a file system path (shared by every node on a cluster, e.g. "
+            "/shared/sweeps); URIs such as s3://, gs:// or file:// are not supported"
         )
 
 
@@ -337,7 +344,7 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
 
     from raps.sweep.results import write_results
 
-    _check_storage(options.storage)
+    check_storage(options.storage)
     trials = exp.trials()  # validated before Ray starts
     directory = sweep_directory(exp, options.storage)
     _check_directory(directory, exp, options)
