@@ -26,7 +26,8 @@ from pathlib import Path
 
 from raps import runs
 from raps.agents.common import make_env
-from raps.agents.config import ALGOS, CONTROLS, DUMMIES, OBSERVATIONS, Derived, TrainConfig, primitive_names
+from raps.agents.config import DUMMIES, Derived, TrainConfig, primitive_names
+from raps.agents.domains import check_domains
 from raps.agents.sb3.options import check_options
 from raps.runs import MetricsLog
 
@@ -47,38 +48,16 @@ __all__ = [
 
 def validate(cfg: TrainConfig) -> None:
     import raps
-    from raps.suites import check_reward
+    from raps.suites import check_reward, check_robot
 
-    if cfg.algo not in ALGOS:
-        raise ValueError(f"algo={cfg.algo!r} is not allowed; choose one of {list(ALGOS)}")
-    if cfg.control not in CONTROLS:
-        raise ValueError(
-            f"control={cfg.control!r} is not allowed; choose 'primitives', 'raw', 'joint_velocity' "
-            "(Kitchen), 'vices' or 'dmp'"
-        )
-    if cfg.obs not in OBSERVATIONS:
-        raise ValueError(f"obs={cfg.obs!r} is not allowed; choose 'pixels' or 'state'")
-    if cfg.device not in ("auto", "cpu", "cuda"):
-        raise ValueError(f"device={cfg.device!r} is not allowed; choose 'auto', 'cpu' or 'cuda'")
-    for name in (
-        "total_steps",
-        "log_every",
-        "eval_every",
-        "eval_episodes",
-        "checkpoint_every",
-        "frame_stack",
-    ):
-        value = getattr(cfg, name)
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    if cfg.task_seed is not None and (not isinstance(cfg.task_seed, int) or isinstance(cfg.task_seed, bool)):
-        raise ValueError(f"task_seed must be an int or None (the run's seed), got {cfg.task_seed!r}")
+    check_domains(cfg)  # every field's own domain first: the checks below may rely on them
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
     tasks = raps.list_tasks()
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
+    check_robot(cfg.task, cfg.robot)
     _validate_algo_sizes(cfg)
     _validate_primitives(cfg)
     check_options(cfg, horizon=lambda: derive(cfg).horizon)
@@ -144,13 +123,20 @@ def _validate_suite_primitives(cfg: TrainConfig, names: tuple[str, ...] | None) 
 
 
 def _validate_algo_sizes(cfg: TrainConfig) -> None:
+    """Sizes that depend on each other (each field's own domain is checked already)."""
     cfg.dreamer.envs_for(cfg.task)  # a bad dreamer.n_envs fails here, before a run directory exists
-    rate = cfg.sac.ent_coef_learning_rate
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < math.inf:
-        raise ValueError(f"sac.ent_coef_learning_rate must be a positive finite number, got {rate!r}")
-    size = cfg.sac.buffer_size
-    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
-        raise ValueError(f"sac.buffer_size must be a positive integer or None (default), got {size!r}")
+    if cfg.algo == "ppo":
+        rollout = cfg.ppo.n_steps * cfg.ppo.n_envs
+        if rollout % cfg.ppo.n_minibatches:
+            raise ValueError(
+                f"ppo.n_minibatches={cfg.ppo.n_minibatches} must divide a rollout, ppo.n_steps * "
+                f"ppo.n_envs = {rollout}"
+            )
+    if cfg.algo == "dreamer" and cfg.obs == "pixels" and cfg.image_size not in (None, 64):
+        raise ValueError(
+            f"image_size={cfg.image_size}: Dreamer's pixel encoder and decoder are 64x64; leave "
+            "image_size unset (64) for algo='dreamer'"
+        )
 
 
 def derive(cfg: TrainConfig) -> Derived:

@@ -124,7 +124,7 @@ def test_variants_are_named_sets_of_fields_on_the_variant_axis():
     [
         (
             {"base": {"sac.batch_sise": 16}},
-            r"unknown field 'sac.batch_sise'; allowed fields: \[.*'sac.batch_size'",
+            r"unknown field 'sac.batch_sise'; did you mean one of \[.*'sac.batch_size'",
         ),
         (
             {"grid": {"task": ["metaworld-nope"]}},

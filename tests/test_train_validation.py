@@ -54,7 +54,7 @@ def test_bc_steps_need_demonstrations(tmp_path):
     for change in ({"bc_steps": 10}, {"demo_start_noise": 0.1}):
         with pytest.raises(ValueError, match="act on demonstrations: set sac.demos > 0"):
             train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, **change)))
-    with pytest.raises(ValueError, match="bc_learning_rate must be a positive number"):
+    with pytest.raises(ValueError, match="bc_learning_rate must be a positive finite number"):
         train(dataclasses.replace(base, sac=dataclasses.replace(base.sac, demos=1, bc_learning_rate=0.0)))
     with pytest.raises(ValueError, match="is a SAC option"):
         train(dataclasses.replace(base, algo="ppo", sac=dataclasses.replace(base.sac, demos=1)))

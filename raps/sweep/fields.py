@@ -9,6 +9,7 @@ with tyro to prove that the command means the config."""
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import math
 import re
@@ -66,9 +67,21 @@ def field_spec(name: str) -> FieldSpec:
             f"field {name!r} is set by the sweep for every trial; leave it out of the experiment"
         )
     if name not in fields:
-        close = [f for f in settable_fields() if name.split(".")[-1] in f] or settable_fields()
-        raise ValueError(f"unknown field {name!r}; allowed fields: {close}")
+        close = closest_fields(name)
+        hint = f"did you mean one of {close}?" if close else "no field has a similar name;"
+        raise ValueError(f"unknown field {name!r}; {hint} raps train --help lists them")
     return fields[name]
+
+
+def closest_fields(name: str, n: int = 6) -> list[str]:
+    """The settable fields whose dotted names are closest to `name`, and those whose last part is
+    (`batch_size` -> `sac.batch_size`, `dreamer.batch_size`): a few, not all ~80."""
+    names = settable_fields()
+    close = difflib.get_close_matches(name, names, n=n, cutoff=0.6)
+    last = name.rsplit(".", 1)[-1]
+    parts = difflib.get_close_matches(last, {f.rsplit(".", 1)[-1] for f in names}, n=3, cutoff=0.75)
+    close += [f for f in names if f.rsplit(".", 1)[-1] in parts and f not in close]
+    return close[:n]
 
 
 def _type_name(annotation) -> str:
