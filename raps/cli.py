@@ -8,11 +8,15 @@ of them.
 
 Errors: flags tyro cannot parse exit with tyro's message and status 2 (`SystemExit`); values it parses
 but a command rejects raise `ValueError`, which `main` prints as `raps: error: ...` and returns 2.
+An unknown command (or benchmark) name is such an error too, --help or not. A reader that closes the
+pipe (`raps tasks | head`) ends the command quietly with status 141, as SIGPIPE ends Unix tools.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -326,12 +330,40 @@ def parse(argv: Sequence[str]) -> Any:
     )
 
 
+def _unknown_command(argv: Sequence[str]) -> str | None:
+    """The error for a command (or benchmark) name that does not exist: tyro would print the help of
+    the level above and exit 0 when --help follows it."""
+    if argv and not argv[0].startswith("-") and argv[0] not in COMMANDS:
+        return f"unknown command {argv[0]!r}; the commands are {', '.join(COMMANDS)} (raps --help)"
+    if len(argv) > 1 and argv[0] == "bench" and not argv[1].startswith("-"):
+        from raps.bench.registry import BENCHMARKS
+
+        if argv[1] not in BENCHMARKS:
+            return f"unknown benchmark {argv[1]!r}; the benchmarks are {', '.join(BENCHMARKS)}"
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return _main(list(sys.argv[1:] if argv is None else argv))
+    except BrokenPipeError:
+        # The reader went away (`raps tasks | head`): stop quietly, as Unix tools do, with the status of
+        # a process ended by SIGPIPE; stdout goes to /dev/null so that the flush at exit fails no more.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+
+
+def _main(argv: list[str]) -> int:
+    unknown = _unknown_command(argv)
+    if unknown is not None:
+        print(f"raps: error: {unknown}", file=sys.stderr)
+        return 2
     options = parse(argv)
     # A successful parse starts with the command's name: the application has no flags of its own.
     try:
-        return COMMANDS[argv[0]].run(options, argv[1:])
+        status = COMMANDS[argv[0]].run(options, argv[1:])
+        sys.stdout.flush()  # here, so that a closed pipe is a BrokenPipeError that `main` handles
+        return status
     except ValueError as e:
         print(f"raps: error: {e}", file=sys.stderr)
         return 2
