@@ -91,7 +91,7 @@ def test_her_trains_and_resumes_exactly(tmp_path, control):
     full = train(her_config(tmp_path / "full", 80, control=control))
     train(her_config(tmp_path / "part", 40, control=control))
     part = train(her_config(tmp_path / "part", 80, control=control, resume=True))
-    drop = ("wall_time",)
+    drop = ("wall_time", "cpu_time", "cpu_share")
     assert [{k: v for k, v in r.items() if k not in drop} for r in rows(full)] == [
         {k: v for k, v in r.items() if k not in drop} for r in rows(part)
     ]

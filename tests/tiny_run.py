@@ -48,5 +48,9 @@ def rows(run):
         return list(csv.DictReader(f))
 
 
+#: metrics.csv's clock columns, which differ between two runs of one config.
+CLOCKS = ("wall_time", "cpu_time", "cpu_share")
+
+
 def without_wall_clock(metrics: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k != "wall_time"} for r in metrics]
+    return [{k: v for k, v in r.items() if k not in CLOCKS} for r in metrics]

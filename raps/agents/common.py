@@ -12,6 +12,10 @@ import numpy as np
 from raps.agents.config import DUMMIES, Derived, TrainConfig, primitive_names
 from raps.runs import RunRecorder, Schedule
 
+#: The seed of evaluation starts (`eval_start_offsets`): one fixed stream, so that episode i of every
+#: evaluation of every run starts from the same hand offset.
+EVAL_START_SEED = 26
+
 
 def video_env_kwargs(control: str) -> dict:
     """Env options for an eval-video episode: 256x256 frames, every 10th low-level step of a primitive."""
@@ -109,6 +113,32 @@ class RandomStart(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
 
+def eval_start_offsets(cfg: TrainConfig, episodes: int) -> list[np.ndarray] | None:
+    """The hand offsets (m, world frame) evaluation episodes 0..episodes-1 start from (reset option
+    start_offset), or None where they start from the task's own reset (`cfg.eval_starts`). Offset i is
+    uniform in [-eval_start_radius, eval_start_radius] per axis, drawn from a generator seeded with
+    (EVAL_START_SEED, i) alone: the same for every run, seed, arm and evaluation, and one episode's
+    offset does not depend on how many episodes there are."""
+    if cfg.eval_starts == "reset":
+        return None
+    radius = cfg.eval_start_radius
+    return [np.random.default_rng([EVAL_START_SEED, i]).uniform(-radius, radius, 3) for i in range(episodes)]
+
+
+def eval_schedule(cfg: TrainConfig, unit: int) -> Schedule:
+    """The config's schedule: periods in whole `unit`s of env steps; with `eval_count`, its grid on the
+    budget that binds the run's length: CPU time, else wall-clock, else env steps."""
+    if cfg.eval_count is None:
+        clock, budget = "env_steps", 0.0
+    elif cfg.max_cpu_minutes is not None:
+        clock, budget = "cpu_time", 60.0 * cfg.max_cpu_minutes
+    elif cfg.max_minutes is not None:
+        clock, budget = "wall_time", 60.0 * cfg.max_minutes
+    else:
+        clock, budget = "env_steps", float(cfg.total_steps)
+    return Schedule(cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit, cfg.eval_count, clock, budget)
+
+
 def make_recorder(
     cfg: TrainConfig,
     run: Path,
@@ -119,11 +149,12 @@ def make_recorder(
     *,
     unit: int,
     keep_best: bool,
+    cpus: int = 1,
 ) -> RunRecorder:
-    """The run recorder a trainer is given: the config's schedule (periods in whole `unit`s of env
-    steps), progress output and wall-clock budget; `usage_names` are the primitives counted (raw
-    control: the control mode)."""
-    schedule = Schedule(cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit)
+    """The run recorder a trainer is given: the config's schedule (`eval_schedule`), progress output and
+    wall-clock and CPU-time budgets (`cpus`: the CPUs the run holds); `usage_names` are the primitives
+    counted (raw control: the control mode)."""
+    schedule = eval_schedule(cfg, unit)
     return RunRecorder(
         run,
         usage_names,
@@ -133,5 +164,7 @@ def make_recorder(
         counters=counters,
         keep_best=keep_best,
         max_minutes=cfg.max_minutes,
+        max_cpu_minutes=cfg.max_cpu_minutes,
+        cpus=cpus,
         progress=(cfg.total_steps, f"{cfg.algo} {cfg.task}") if cfg.progress else None,
     )

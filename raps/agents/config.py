@@ -64,12 +64,34 @@ class TrainConfig:
     log_every: int = 500
     """Steps between metrics.csv rows (rounded up to whole episodes)."""
     eval_every: int = 2_000
+    """Env steps between evaluations (rounded up to whole episodes); unused with `eval_count`."""
+    eval_count: int | None = None
+    """Evaluations per run, evenly spaced over its budget, so that every arm of a comparison is evaluated
+    as often and at the same fractions of its budget: every max_cpu_minutes/N CPU minutes with a CPU
+    budget, else every max_minutes/N minutes with a wall-clock budget, else every total_steps/N env steps.
+    Each falls at the first boundary (whole episodes) at or after its point; the last is the run's final
+    evaluation. None: every `eval_every` env steps."""
     eval_episodes: int = 5
+    eval_starts: Literal["reset", "offsets"] = "reset"
+    """Where evaluation episodes start. reset: the task's own reset (the paper's protocol; Meta-World
+    and Kitchen reset deterministically, so a deterministic policy repeats one episode). offsets:
+    episode i of every evaluation starts with the hand moved by a seeded offset of up to
+    `eval_start_radius` m per axis (reset option start_offset), the same i-th offset for every run, seed,
+    arm and evaluation (`raps.agents.common.eval_start_offsets`)."""
+    eval_start_radius: float = 0.03
+    """With eval_starts=offsets: the largest hand offset per axis (m)."""
     checkpoint_every: int = 5_000
     video: bool = True
     """Write an eval video (mp4) at the end of training."""
     max_minutes: float | None = None
     """Stop at the first episode boundary after this much wall-clock (benchmarks with equal budgets)."""
+    max_cpu_minutes: float | None = None
+    """Stop at the first episode boundary after this much CPU time per CPU held: the process's CPU
+    seconds (every thread, finished child processes included) divided by its torch thread count (a
+    sweep sets it to the trial's `cpus` resource), counted like max_minutes from the start of training,
+    evaluations and checkpoints included. A busy machine slows such a run down but does not shrink its
+    budget (metrics.csv logs `cpu_time` and `cpu_share`). With max_minutes as well, the first one spent
+    ends the run."""
     dummy: Literal["3dof", "6dof", "none"] = "3dof"
     """The dummy primitive move_delta_ee_pose (appendix Figs 14, 15): 3dof (position deltas, the paper's
     default), 6dof (adds roll-pitch-yaw), none (removed from the primitive set). Primitives only."""
@@ -105,3 +127,5 @@ class Derived:
     n_envs: int
     quantum: int
     device: str
+    cpus: int = 1
+    """CPUs the run holds: its torch threads (at most the CPUs it may run on); CPU time is per CPU held."""

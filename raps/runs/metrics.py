@@ -10,7 +10,9 @@ from pathlib import Path
 
 class MetricsLog:
     """metrics.csv: one row per log interval. Columns: env steps, low-level steps, gradient updates,
-    wall-clock, train/eval return and success, cumulative primitive usage counts of training
+    wall-clock, CPU time (`cpu_time`: CPU seconds per CPU held, cumulative) and CPU share (`cpu_share`:
+    CPU time over wall-clock since the previous row, per CPU held: 1 is a run that had its CPUs to itself
+    and kept them busy), train/eval return and success, cumulative primitive usage counts of training
     (`usage_<name>`), and on rows with an evaluation the evaluation policy's usage: the mean number of
     unique primitives per eval episode and the call counts over that evaluation's episodes
     (`eval_unique_primitives`, `eval_usage_<name>`; appendix Figs 12, 13)."""
@@ -25,6 +27,8 @@ class MetricsLog:
                 "low_level_steps",
                 "updates",
                 "wall_time",
+                "cpu_time",
+                "cpu_share",
                 "episodes",
                 "train_return",
                 "train_success",

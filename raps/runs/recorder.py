@@ -6,6 +6,8 @@ start from; the recorder asks its `Learner` for evaluations, update counts and c
 from __future__ import annotations
 
 import json
+import math
+import resource
 import shutil
 import time
 from collections import Counter
@@ -70,27 +72,58 @@ class TensorBoardScalars:
         self.writer.close()
 
 
+#: The clocks an `eval_count` grid can be laid on: env steps, wall-clock seconds, CPU seconds per CPU held.
+EVAL_CLOCKS = ("env_steps", "wall_time", "cpu_time")
+
+
 @dataclass(frozen=True)
 class Schedule:
     """When a run evaluates, writes a metrics row and checkpoints. Each period is rounded up to whole
     `unit`s of env steps and falls due at the boundary where the steps since the previous boundary
-    crossed a multiple of it."""
+    crossed a multiple of it.
+
+    With `eval_count` N the evaluations lie on a grid instead: the points k * eval_budget / N (k = 1..N)
+    of the clock `eval_clock` (one of `EVAL_CLOCKS`; the budget in env steps or seconds), each due at the
+    first boundary at or past it (several points passed at once give one evaluation)."""
 
     log_every: int
     eval_every: int
     checkpoint_every: int
     unit: int
+    eval_count: int | None = None
+    eval_clock: str = "env_steps"
+    eval_budget: float = 0.0
 
     def due(self, period: int, step: int, since: int) -> bool:
         every = max(self.unit, -(-period // self.unit) * self.unit)
         return step // every > since // every
 
+    def eval_due(self, step: int, since: int, clock: float = 0.0, clock_before: float = 0.0) -> bool:
+        """Whether the boundary at `step` (the previous one at `since`) evaluates; `clock` and
+        `clock_before` are the time clock's readings there (unused on a step grid)."""
+        if self.eval_count is None:
+            return self.due(self.eval_every, step, since)
+        n, budget = self.eval_count, self.eval_budget
+        if self.eval_clock == "env_steps":  # integers: a point on a boundary is exactly at it
+            return step * n // int(budget) > since * n // int(budget)
+        return math.floor(clock * n / budget) > math.floor(clock_before * n / budget)
+
+
+def process_cpu_seconds() -> float:
+    """CPU seconds this process has used, user and system, every thread, plus those of its child
+    processes that have ended (video encoders, ...)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
 
 class RunRecorder:
-    """Counts (env and low-level steps, primitive usage, episodes, wall-clock), metrics.csv rows with
-    TensorBoard scalars (steps/s included), progress output, the best evaluation's policy in
+    """Counts (env and low-level steps, primitive usage, episodes, wall-clock, CPU time), metrics.csv
+    rows with TensorBoard scalars (steps/s included), progress output, the best evaluation's policy in
     `<run>/best`, and checkpoints with the counters a resumed run starts from (`counters`: those of the
-    checkpoint it resumes, None for a new run)."""
+    checkpoint it resumes, None for a new run).
+
+    CPU time is the process's CPU seconds (`process_cpu_seconds`) divided by `cpus`, the CPUs the run
+    holds, counted like wall-clock from the recorder's start; a resumed run adds its checkpoint's."""
 
     def __init__(
         self,
@@ -103,10 +136,13 @@ class RunRecorder:
         counters: dict | None = None,
         keep_best: bool = False,
         max_minutes: float | None = None,
+        max_cpu_minutes: float | None = None,
+        cpus: int = 1,
         progress: tuple[int, str] | None = None,
     ):
         self.run, self.schedule, self.learner, self.scalars = Path(run), schedule, learner, scalars
         self.keep_best, self.max_minutes, self.progress = keep_best, max_minutes, progress
+        self.max_cpu_minutes, self.cpus = max_cpu_minutes, max(1, int(cpus))
         self.names = list(primitive_names)
         self.metrics = MetricsLog(self.run / "metrics.csv", self.names)
         self.metrics.start(keep_rows_upto=None if counters is None else counters["step"])
@@ -123,7 +159,14 @@ class RunRecorder:
         self.done_step = c.get("step", -1)
         self.window: list[tuple[float, bool]] = []  # (return, success) of episodes since the last row
         self._wall_offset = c.get("wall_time", 0.0)
+        self._cpu_offset = c.get("cpu_time", 0.0)
         self._t0 = time.perf_counter()
+        self._cpu0 = process_cpu_seconds()
+        #: (wall-clock, CPU time) at the previous metrics row (or the start): each row's cpu_share.
+        self._row_clocks = (self._wall_offset, self._cpu_offset)
+        #: A time grid's clock at the previous boundary (a resumed run: its checkpoint's wall_time or
+        #: cpu_time; a step grid reads the steps instead and keeps 0).
+        self._eval_clock_before = c.get(schedule.eval_clock, 0.0) if schedule.eval_clock in c else 0.0
         self._bar = None
 
     # ---- what the trainer reports ---------------------------------------------------------------------
@@ -141,8 +184,14 @@ class RunRecorder:
         """Wall-clock seconds of the run, earlier attempts of a resumed run included."""
         return self._wall_offset + time.perf_counter() - self._t0
 
+    def cpu_time(self) -> float:
+        """CPU seconds per CPU held, earlier attempts of a resumed run included."""
+        return self._cpu_offset + (process_cpu_seconds() - self._cpu0) / self.cpus
+
     def out_of_time(self) -> bool:
-        return self.max_minutes is not None and self.elapsed() > 60.0 * self.max_minutes
+        """Whether the wall-clock or the CPU-time budget is spent."""
+        wall = self.max_minutes is not None and self.elapsed() > 60.0 * self.max_minutes
+        return wall or (self.max_cpu_minutes is not None and self.cpu_time() > 60.0 * self.max_cpu_minutes)
 
     # ---- progress output ------------------------------------------------------------------------------
 
@@ -172,7 +221,9 @@ class RunRecorder:
         if step == 0 or step == self.done_step:
             return
         s = self.schedule
-        evaluated = final or s.due(s.eval_every, step, since)
+        clock = {"wall_time": self.elapsed, "cpu_time": self.cpu_time}.get(s.eval_clock, lambda: 0.0)()
+        evaluated = s.eval_due(step, since, clock, self._eval_clock_before) or final
+        self._eval_clock_before = clock
         if evaluated:
             self.last_eval = self.learner.evaluate()
             if self.keep_best:
@@ -206,11 +257,17 @@ class RunRecorder:
     def write_row(self, step: int, evaluated: bool) -> None:
         returns = [r for r, _ in self.window]
         successes = [s for _, s in self.window]
+        wall, cpu = self.elapsed(), self.cpu_time()
+        interval = wall - self._row_clocks[0]
+        share = (cpu - self._row_clocks[1]) / interval if interval > 0 else ""
+        self._row_clocks = (wall, cpu)
         row = {
             "env_steps": step,
             "low_level_steps": self.low_level_steps,
             "updates": int(self.learner.updates()),
-            "wall_time": round(self.elapsed(), 3),
+            "wall_time": round(wall, 3),
+            "cpu_time": round(cpu, 3),
+            "cpu_share": round(share, 3) if share != "" else "",
             "episodes": self.episodes,
             "train_return": float(np.mean(returns)) if returns else "",
             "train_success": float(np.mean(successes)) if successes else "",
@@ -228,6 +285,8 @@ class RunRecorder:
             self.scalars.record(eval_usage_tag(key), row[key])
         self.scalars.record("charts/low_level_steps", self.low_level_steps)
         self.scalars.record("charts/steps_per_second", step / max(self.elapsed(), 1e-9))
+        if row["cpu_share"] != "":
+            self.scalars.record("charts/cpu_share", row["cpu_share"])
         self.scalars.dump(step)
         self.window = []
 
@@ -238,6 +297,8 @@ class RunRecorder:
             "low_level_steps": self.low_level_steps,
             "usage": dict(self.usage),
             "wall_time": self.elapsed(),
+            "cpu_time": self.cpu_time(),
+            "cpus": self.cpus,
             "last_eval": self.last_eval,
             "episodes": self.episodes,
             "best": self.best,

@@ -10,7 +10,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from raps.agents.common import make_env, make_recorder, save_video, summarize, video_env_kwargs
+from raps.agents.common import (
+    eval_start_offsets,
+    make_env,
+    make_recorder,
+    save_video,
+    summarize,
+    video_env_kwargs,
+)
 from raps.agents.config import Derived, TrainConfig
 from raps.agents.dreamer.agent import Dreamer, DreamerConfig
 from raps.runs import TensorBoardScalars, checkpoint_step, latest_checkpoint, read_counters, resume_file
@@ -63,13 +70,19 @@ def batch_shape(dcfg: DreamerConfig, derived: Derived, hybrid: bool) -> tuple[in
 
 
 def run_episodes(
-    envs: list, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None
+    envs: list,
+    agent: Dreamer | None,
+    rng: np.random.Generator,
+    explore: bool,
+    frames: list | None = None,
+    options: list[dict | None] | None = None,
 ) -> list[tuple[dict, dict]]:
     """One episode in each env, in lockstep with one batched policy call per step (an env that is done
-    waits for the others). agent None = uniform random actions from `rng`.
-    Returns [(episode arrays, stats)] in env order."""
+    waits for the others). agent None = uniform random actions from `rng`; `options`: each env's reset
+    options. Returns [(episode arrays, stats)] in env order."""
     a_dim = envs[0].action_space.shape[0]
-    obs = [env.reset()[0] for env in envs]
+    options = options or [None] * len(envs)
+    obs = [env.reset(options=opt)[0] for env, opt in zip(envs, options, strict=True)]
     eps = [
         {"obs": [o], "action": [np.zeros(a_dim, np.float32)], "reward": [0.0], "discount": [1.0]} for o in obs
     ]
@@ -112,19 +125,27 @@ def run_episodes(
 
 
 def run_episode(
-    env, agent: Dreamer | None, rng: np.random.Generator, explore: bool, frames: list | None = None
+    env,
+    agent: Dreamer | None,
+    rng: np.random.Generator,
+    explore: bool,
+    frames: list | None = None,
+    options: dict | None = None,
 ):
-    return run_episodes([env], agent, rng, explore, frames)[0]
+    return run_episodes([env], agent, rng, explore, frames, [options])[0]
 
 
 def _to_torch(batch: dict, device: str) -> dict:
     return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
 
 
-def evaluate(agent: Dreamer, env, episodes: int) -> dict:
+def evaluate(agent: Dreamer, env, episodes: int, starts: list | None = None) -> dict:
+    """Deterministic-policy episodes; episode i starts from the hand offset `starts[i]`
+    (`eval_start_offsets`; None: the task's own reset)."""
     results, completed = [], []
-    for _ in range(episodes):
-        _, st = run_episode(env, agent, np.random.default_rng(0), explore=False)
+    for i in range(episodes):
+        options = None if starts is None else {"start_offset": starts[i]}
+        _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, options=options)
         results.append((st["return"], st["success"], st["usage"]))
         if "completed_tasks" in st:
             completed.append(st["completed_tasks"])
@@ -138,13 +159,19 @@ class DreamerLearner:
     resume_files = ("replay.pkl",)
 
     def __init__(
-        self, agent: Dreamer, replay: EpisodeReplay, rng: np.random.Generator, eval_env, episodes: int
+        self,
+        agent: Dreamer,
+        replay: EpisodeReplay,
+        rng: np.random.Generator,
+        eval_env,
+        episodes: int,
+        starts: list | None = None,
     ):
         self.agent, self.replay, self.rng = agent, replay, rng
-        self.eval_env, self.episodes = eval_env, episodes
+        self.eval_env, self.episodes, self.starts = eval_env, episodes, starts
 
     def evaluate(self) -> dict:
-        return evaluate(self.agent, self.eval_env, self.episodes)
+        return evaluate(self.agent, self.eval_env, self.episodes, self.starts)
 
     def updates(self) -> int:
         return self.agent.updates
@@ -185,10 +212,19 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     # Raw control: one usage column named after the control mode (info["primitive"] says it).
     names = [p.name for p in envs[0].unwrapped.primitives] or [cfg.control]
     scalars = TensorBoardScalars(run / "tb")
-    learner = DreamerLearner(agent, replay, rng, eval_env, cfg.eval_episodes)
+    starts = eval_start_offsets(cfg, cfg.eval_episodes)
+    learner = DreamerLearner(agent, replay, rng, eval_env, cfg.eval_episodes, starts)
     # Periods are rounded to whole episodes (a collection round is one episode in each env).
     recorder = make_recorder(
-        cfg, run, names, learner, scalars, counters, unit=derived.horizon, keep_best=False
+        cfg,
+        run,
+        names,
+        learner,
+        scalars,
+        counters,
+        unit=derived.horizon,
+        keep_best=False,
+        cpus=derived.cpus,
     )
     batch, length = batch_shape(dcfg, derived, agent.hybrid)
     step = counters["step"] if counters is not None else 0
@@ -242,7 +278,7 @@ def evaluate_checkpoint(
     env = make_env(cfg, derived, cfg.seed, **env_kwargs)
     agent = build_agent(cfg, derived, env, cfg.dreamer)
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
-    stats = evaluate(agent, env, episodes)
+    stats = evaluate(agent, env, episodes, eval_start_offsets(cfg, episodes))
     if video:
         write_video(agent, cfg, derived, run, checkpoint_step(ckpt))
     return stats

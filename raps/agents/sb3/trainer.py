@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
 from raps.agents.common import (
     RandomStart,
+    eval_start_offsets,
     make_env,
     make_recorder,
     save_video,
@@ -70,10 +71,14 @@ def usage_names(venv, control: str) -> list[str]:
     return [p.name for p in venv.get_attr("primitives", [0])[0]] or [control]
 
 
-def evaluate(model, venv, episodes: int, frames: list | None = None) -> dict:
-    """Deterministic-policy episodes on `venv` (one env). Returns return/success stats and usage."""
+def evaluate(model, venv, episodes: int, frames: list | None = None, starts: list | None = None) -> dict:
+    """Deterministic-policy episodes on `venv` (one env); episode i starts from the hand offset
+    `starts[i]` (`eval_start_offsets`; None: the task's own reset). Returns return/success stats and
+    usage."""
     results, completed = [], []
-    for _ in range(episodes):
+    for i in range(episodes):
+        if starts is not None:
+            venv.set_options({"start_offset": starts[i]})
         obs = venv.reset()
         done, ret, success, used = False, 0.0, False, []
         while not done:
@@ -103,11 +108,11 @@ class SB3Learner:
 
     resume_files = ("replay_buffer.pkl",)
 
-    def __init__(self, model, eval_venv, episodes: int):
-        self.model, self.eval_venv, self.episodes = model, eval_venv, episodes
+    def __init__(self, model, eval_venv, episodes: int, starts: list | None = None):
+        self.model, self.eval_venv, self.episodes, self.starts = model, eval_venv, episodes, starts
 
     def evaluate(self) -> dict:
-        return evaluate(self.model, self.eval_venv, self.episodes)
+        return evaluate(self.model, self.eval_venv, self.episodes, starts=self.starts)
 
     def updates(self) -> int:
         return int(getattr(self.model, "_n_updates", 0))
@@ -220,10 +225,18 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
     model, counters = _load_or_build(cfg, derived, run, venv)
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
-    learner = SB3Learner(model, eval_venv, cfg.eval_episodes)
+    learner = SB3Learner(model, eval_venv, cfg.eval_episodes, eval_start_offsets(cfg, cfg.eval_episodes))
     names = usage_names(venv, cfg.control)
     recorder = make_recorder(
-        cfg, run, names, learner, model.logger, counters, unit=derived.quantum, keep_best=True
+        cfg,
+        run,
+        names,
+        learner,
+        model.logger,
+        counters,
+        unit=derived.quantum,
+        keep_best=True,
+        cpus=derived.cpus,
     )
     callback = RunCallback(recorder, derived.quantum, derived.n_envs)
     if cfg.algo == "sac" and cfg.sac.demos and counters is None:
@@ -261,10 +274,11 @@ def evaluate_checkpoint(
     env_kwargs: dict,
     step: int,
 ) -> dict:
-    """`raps eval` of a saved policy (`ckpt`: a checkpoint or <run>/best; `step`: its env step)."""
+    """`raps eval` of a saved policy (`ckpt`: a checkpoint or <run>/best; `step`: its env step), its
+    episodes started as the run's evaluations were (`eval_starts`)."""
     venv = make_vec_env(cfg, derived, 1, cfg.seed, **env_kwargs)
     model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device)
-    stats = evaluate(model, venv, episodes)
+    stats = evaluate(model, venv, episodes, starts=eval_start_offsets(cfg, episodes))
     venv.close()
     if video:
         write_video(model, cfg, derived, run, step)
