@@ -157,21 +157,7 @@ def derive(cfg: TrainConfig) -> Derived:
     if cfg.algo == "ppo":
         quantum = math.lcm(quantum, cfg.ppo.n_steps * n_envs)
     device = cfg.device if cfg.device != "auto" else ("cuda" if torch.cuda.is_available() else "cpu")
-    return Derived(horizon, float(gamma), int(image), n_envs, quantum, device, cpus_held())
-
-
-def cpus_held() -> int:
-    """The CPUs a run holds, what its CPU time is divided by (`max_cpu_minutes`, metrics.csv's cpu_time):
-    torch's intra-op thread count, the most CPUs its updates keep busy at once (a sweep trial's
-    OMP_NUM_THREADS, set to its `cpus` resource; a run started by hand: OMP_NUM_THREADS or torch's
-    default), capped at the CPUs the process may run on. Thread count rather than the CPUs actually
-    busy: a trial that holds two CPUs and keeps one busy uses half of what it holds."""
-    import os
-
-    import torch
-
-    allowed = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(int(torch.get_num_threads()), allowed))
+    return Derived(horizon, float(gamma), int(image), n_envs, quantum, device)
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
@@ -230,13 +216,16 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         cpu_minutes = resumed.max_cpu_minutes
         if cfg.max_cpu_minutes is not None and cpu_minutes is not None:
             cpu_minutes = max(cpu_minutes, cfg.max_cpu_minutes)
+        cpu_minutes = resumed.max_cpu_minutes
+        if cfg.max_cpu_minutes is not None and cpu_minutes is not None:
+            cpu_minutes = max(cpu_minutes, cfg.max_cpu_minutes)
     if cfg.algo == "dreamer":
         from raps.agents.dreamer.trainer import train_dreamer
 
         train_dreamer(cfg, derived, run)
+            max_cpu_minutes=cpu_minutes,
     else:
         from raps.agents.sb3.trainer import train_sb3
 
-            max_cpu_minutes=cpu_minutes,
         train_sb3(cfg, derived, run)
     return run

@@ -3,6 +3,7 @@ given, evaluation summaries and eval videos."""
 
 from __future__ import annotations
 
+import os
 from collections import Counter
 from pathlib import Path
 
@@ -139,6 +140,20 @@ def eval_schedule(cfg: TrainConfig, unit: int) -> Schedule:
     return Schedule(cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit, cfg.eval_count, clock, budget)
 
 
+def cpus_held() -> int:
+    """The CPUs a run holds, what its CPU time is divided by (`max_cpu_minutes`, metrics.csv's
+    cpu_time): torch's intra-op thread count, the most CPUs its updates can keep busy at once, capped at
+    the CPUs the process may run on. A sweep trial gets as many threads as its `cpus` resource
+    (OMP_NUM_THREADS, at least 1); the reproducible mode runs one; a run started by hand otherwise has
+    torch's default (the machine's cores) unless OMP_NUM_THREADS says otherwise. Counted per CPU held
+    rather than per CPU busy: the env steps run on one thread, so a run holding 4 CPUs that keeps one
+    busy between updates shows a CPU share near 0.25 there, and its budget is 4x its CPU time."""
+    import torch
+
+    allowed = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(int(torch.get_num_threads()), allowed))
+
+
 def make_recorder(
     cfg: TrainConfig,
     run: Path,
@@ -149,11 +164,10 @@ def make_recorder(
     *,
     unit: int,
     keep_best: bool,
-    cpus: int = 1,
 ) -> RunRecorder:
-    """The run recorder a trainer is given: the config's schedule (`eval_schedule`), progress output and
-    wall-clock and CPU-time budgets (`cpus`: the CPUs the run holds); `usage_names` are the primitives
-    counted (raw control: the control mode)."""
+    """The run recorder a trainer is given, once torch's threads are set: the config's schedule
+    (`eval_schedule`), progress output, wall-clock and CPU-time budgets (CPU time per `cpus_held`);
+    `usage_names` are the primitives counted (raw control: the control mode)."""
     schedule = eval_schedule(cfg, unit)
     return RunRecorder(
         run,
@@ -165,6 +179,6 @@ def make_recorder(
         keep_best=keep_best,
         max_minutes=cfg.max_minutes,
         max_cpu_minutes=cfg.max_cpu_minutes,
-        cpus=cpus,
+        cpus=cpus_held(),
         progress=(cfg.total_steps, f"{cfg.algo} {cfg.task}") if cfg.progress else None,
     )

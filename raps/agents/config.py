@@ -127,5 +127,3 @@ class Derived:
     n_envs: int
     quantum: int
     device: str
-    cpus: int = 1
-    """CPUs the run holds: its torch threads (at most the CPUs it may run on); CPU time is per CPU held."""

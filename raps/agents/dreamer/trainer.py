@@ -224,7 +224,6 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
         counters,
         unit=derived.horizon,
         keep_best=False,
-        cpus=derived.cpus,
     )
     batch, length = batch_shape(dcfg, derived, agent.hybrid)
     step = counters["step"] if counters is not None else 0

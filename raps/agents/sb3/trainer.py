@@ -236,7 +236,6 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         counters,
         unit=derived.quantum,
         keep_best=True,
-        cpus=derived.cpus,
     )
     callback = RunCallback(recorder, derived.quantum, derived.n_envs)
     if cfg.algo == "sac" and cfg.sac.demos and counters is None:
