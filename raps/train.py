@@ -198,6 +198,9 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         minutes = resumed.max_minutes
         if cfg.max_minutes is not None and minutes is not None:
             minutes = max(minutes, cfg.max_minutes)
+        cpu_minutes = resumed.max_cpu_minutes
+        if cfg.max_cpu_minutes is not None and cpu_minutes is not None:
+            cpu_minutes = max(cpu_minutes, cfg.max_cpu_minutes)
         cfg = dataclasses.replace(
             resumed,
             resume=True,
@@ -205,6 +208,7 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
             if keep_total_steps
             else max(cfg.total_steps, resumed.total_steps),
             max_minutes=minutes,
+            max_cpu_minutes=cpu_minutes,
             progress=cfg.progress,
             run_dir=run,
         )
@@ -213,17 +217,10 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         cfg = dataclasses.replace(cfg, run_dir=run, primitive_set=primitive_names(cfg))
     derived = derive(cfg)
     (run / "config.json").write_text(json.dumps(runs.config_to_json(cfg, derived), indent=2))
-        cpu_minutes = resumed.max_cpu_minutes
-        if cfg.max_cpu_minutes is not None and cpu_minutes is not None:
-            cpu_minutes = max(cpu_minutes, cfg.max_cpu_minutes)
-        cpu_minutes = resumed.max_cpu_minutes
-        if cfg.max_cpu_minutes is not None and cpu_minutes is not None:
-            cpu_minutes = max(cpu_minutes, cfg.max_cpu_minutes)
     if cfg.algo == "dreamer":
         from raps.agents.dreamer.trainer import train_dreamer
 
         train_dreamer(cfg, derived, run)
-            max_cpu_minutes=cpu_minutes,
     else:
         from raps.agents.sb3.trainer import train_sb3
 
