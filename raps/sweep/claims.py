@@ -1,36 +1,56 @@
-"""Claims of the paper that a sweep tests, in a form a machine can check.
+"""Claims of the paper that a sweep tests, in a form a machine can check, with their uncertainty.
 
 ```yaml
 claims:
-  - claim: Primitives beat raw actions in final success on most tasks   # the paper's statement
-    metric: final_success            # a trial metric (below), averaged over the matching trials
+  - claim: Primitives beat raw actions on most tasks   # the paper's statement
+    metric: late_success             # a trial metric (below; default late_success)
     left: {control: primitives}      # grid values that pick the trials of each side; a side may name
     op: ">"                          #   its own `metric`, and `right` may be a number
     right: {control: raw}
     over: task                       # compared per value of this axis (default: task, if an axis);
     holds: most                      #   all | most (more than half) | any | N (at least N) | 0.8 (share)
 ```
-`op` is one of > >= < <= or ~ (equal within `tolerance`, default 0.1). Metrics (per trial, see
-`raps.sweep.results.trial_metrics`): final_success, best_success, final_return, best_return,
-{env_steps,wall_time,updates}_to_{0.5,0.9} (inf if never reached), final_env_steps, final_wall_time,
-final_updates, first_unique_primitives and final_unique_primitives (the evaluation policy's unique
-primitives per episode, at the first evaluation after the first update and at the last), min_final_usage
-(the least used primitive's share of the final evaluation's calls), final_usage:<primitive>,
+`op` is one of > >= < <= or ~ (equal within `tolerance`, default 0.1).
+
+Every comparison is a statistic with a 95% stratified-bootstrap interval (`raps.sweep.stats`, on
+rliable): side against side, the probability of improvement P(left op right) (ties half), decided
+against 0.5; side against a number, the side's mean; `~`, the mean difference against the tolerance.
+A comparison **holds** when its interval lies on the claim's side, **does not hold** when it lies on the
+other side (a tie excluded from a strict claim counts there), and is **inconclusive** otherwise. Per
+group (`over`), the claim holds when at least the `holds` number of groups hold, does not hold when
+too few could (holding plus inconclusive plus untested), and is inconclusive in between. Each result
+also gives the aggregates over all cells it compares (tasks x seeds): mean and IQM of each side with
+intervals and the overall probability of improvement. A group whose sides both never reached a
+threshold (time to it: inf) is not tested.
+
+Metrics (per trial, see `raps.sweep.results.trial_metrics`): late_success (mean eval success over the
+last fifth of the budget), held (share of those evaluations at >= 0.5), late_return, final_success,
+best_success, final_return, best_return, untrained_success, {env_steps,wall_time,updates}_to_{0.5,0.9}
+(from the running mean of 3 evaluations after the first update; inf if never reached),
+final_env_steps, final_wall_time, final_updates, min_cpu_share, mean_cpu_share,
+first_unique_primitives and final_unique_primitives (the evaluation policy's unique primitives per
+episode, at the first evaluation after the first update and at the last), min_final_usage (the least
+used primitive's share of the final evaluation's calls), final_usage:<primitive>,
 final_usage_rank:<primitive> (1 = most used; equal counts share their mean rank), and
 <evaluation>_success for each post-training evaluation. A comparison without finished trials on a side
 is not tested."""
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from raps.sweep import fields
+import numpy as np
+
+from raps.sweep import fields, stats
 
 OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le, "~": None}
 CLAIM_KEYS = ("claim", "metric", "left", "op", "right", "tolerance", "over", "holds")
 METRICS = (
+    "late_success", "held", "late_return", "untrained_success", "late_evaluations",
+    "min_cpu_share", "mean_cpu_share",
     "final_success", "best_success", "final_return", "best_return",
     "final_env_steps", "final_wall_time", "final_updates",
     "first_unique_primitives", "final_unique_primitives", "min_final_usage",
@@ -39,13 +59,23 @@ METRICS = (
 PREFIXED = ("final_usage:", "final_usage_rank:")
 
 
+HOLDS, NOT_HOLDS, INCONCLUSIVE, NOT_TESTED = "holds", "does not hold", "inconclusive", "not tested"
+#: The metric a claim compares unless it names one.
+DEFAULT_METRIC = "late_success"
+
+
 @dataclass
 class ClaimResult:
     claim: str
     test: str
-    measured: str
+    statistic: str
+    """The statistic the verdict rests on with its 95% interval, and the aggregates of each side."""
+    runs: str
+    """How many runs stand behind each side (and over how many cells)."""
     holds: str
-    """yes, no, or 'not tested' (no finished trials to compare)."""
+    """holds, does not hold, inconclusive, or not tested (no finished trials to compare)."""
+    details: list[str] = field(default_factory=list)
+    """One line per compared group (task): its statistic, interval, runs and verdict."""
 
 
 def _check_metric(metric, evaluations, where: str) -> None:
@@ -96,7 +126,7 @@ def check_claims(exp) -> None:
             raise ValueError(f"{where}: unknown key(s) {unknown}; allowed keys: {list(CLAIM_KEYS)}")
         if not isinstance(claim.get("claim"), str):
             raise ValueError(f"{where}: `claim` (the statement, as text) is required")
-        _check_metric(claim.get("metric", "final_success"), exp.evaluations, f"{where}.metric")
+        _check_metric(claim.get("metric", DEFAULT_METRIC), exp.evaluations, f"{where}.metric")
         if claim.get("op") not in OPS:
             raise ValueError(f"{where}: op {claim.get('op')!r} is not allowed; choose one of {list(OPS)}")
         for side in ("left", "right"):
@@ -119,30 +149,6 @@ def _over(claim: dict, axes: list[str]) -> str | None:
     return "task" if "task" in axes and not any("task" in s for s in sides) else None
 
 
-def _side_value(side, default_metric: str, trials, group: dict) -> tuple[float | None, str]:
-    """Mean of the side's metric over the finished trials matching its selectors and the group."""
-    from raps.sweep.results import param_text
-
-    if not isinstance(side, dict):
-        return float(side), f"{side:g}"
-    metric = side.get("metric", default_metric)
-    selectors = {k: param_text(fields.plain(v)) for k, v in {**side, **group}.items() if k != "metric"}
-    values = [
-        m[metric]
-        for params, m in trials
-        if all(param_text(params.get(k)) == v for k, v in selectors.items()) and metric in m
-    ]
-    if not values:
-        return None, metric
-    return sum(values) / len(values), metric
-
-
-def _compare(op: str, left: float, right: float, tolerance: float) -> bool:
-    if op == "~":
-        return abs(left - right) <= tolerance or (math.isinf(left) and left == right)
-    return OPS[op](left, right)
-
-
 def _needed(holds, n: int) -> int:
     if holds == "all":
         return n
@@ -163,41 +169,174 @@ def _describe(side, metric: str) -> str:
     return f"{side.get('metric', metric)}[{selectors or 'all trials'}]"
 
 
-def evaluate_claims(claims: list[dict], axes: list[str], grid: dict, records) -> list[ClaimResult]:
-    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord)."""
-    from raps.sweep.results import param_text, trial_metrics
+def _values(side, default_metric: str, trials, group: dict) -> tuple[dict[str, list[float]], str]:
+    """The side's metric per task (one stratum per task; "" where task is no axis) over the finished
+    trials matching its selectors and the group."""
+    from raps.sweep.results import param_text
 
-    trials = [(r.params, trial_metrics(r)) for r in records if r.status == "done"]
+    metric = side.get("metric", default_metric)
+    selectors = {k: param_text(fields.plain(v)) for k, v in {**side, **group}.items() if k != "metric"}
+    strata: dict[str, list[float]] = {}
+    for params, m in trials:
+        if metric in m and all(param_text(params.get(k)) == v for k, v in selectors.items()):
+            strata.setdefault(param_text(params.get("task")), []).append(m[metric])
+    return strata, metric
+
+
+def _decide(low: float, high: float, op: str, target: float, tolerance: float) -> str:
+    """holds when the interval lies on the claim's side of `target` (for `~`: within the tolerance),
+    does not hold when it lies on the other side, otherwise inconclusive."""
+    if op == "~":
+        if -tolerance <= low - target and high - target <= tolerance:
+            return HOLDS
+        return NOT_HOLDS if low - target > tolerance or high - target < -tolerance else INCONCLUSIVE
+    claim_side = {">": low > target, ">=": low >= target, "<": high < target, "<=": high <= target}[op]
+    other_side = {">": high <= target, ">=": high < target, "<": low >= target, "<=": low > target}[op]
+    return HOLDS if claim_side else NOT_HOLDS if other_side else INCONCLUSIVE
+
+
+@dataclass
+class _Comparison:
+    verdict: str
+    statistic: str
+    runs: tuple[int, int]
+    tasks: int
+
+
+def _compare_strata(left, right, op: str, tolerance: float, seed: int) -> _Comparison:
+    """One comparison over paired strata (tasks). Side against side: for >, >=, <, <= the probability
+    of improvement P(left op right) with its interval, decided against 0.5; for ~ the mean difference
+    within the tolerance. Side against a number: the side's mean against it."""
+    if not isinstance(right, dict):
+        strata = [np.asarray(v) for v in left.values()]
+        iv = stats.interval(strata, stats.mean, seed)
+        n = sum(len(v) for v in strata)
+        return _Comparison(
+            _decide(iv.low, iv.high, op, float(right), tolerance), f"mean {iv.text()}", (n, 0), len(strata)
+        )
+    tasks = [t for t in left if t in right]
+    lefts, rights = [np.asarray(left[t]) for t in tasks], [np.asarray(right[t]) for t in tasks]
+    runs = (sum(map(len, lefts)), sum(map(len, rights)))
+    if op == "~":
+        iv = stats.interval(lefts + rights, stats.difference(len(tasks)), seed)
+        return _Comparison(
+            _decide(iv.low, iv.high, op, 0.0, tolerance), f"diff {iv.text()}", runs, len(tasks)
+        )
+    if all(np.isinf(v).all() for v in lefts + rights):
+        return _Comparison(NOT_TESTED, "neither side reached it", runs, len(tasks))
+    better, worse = (lefts, rights) if op in (">", ">=") else (rights, lefts)
+    iv = stats.interval(better + worse, stats.improvement(len(tasks)), seed)
+    strict = op in (">", "<")
+    verdict = _decide(iv.low, iv.high, ">" if strict else ">=", 0.5, tolerance)
+    return _Comparison(verdict, f"P({'<' if op[0] == '<' else '>'}) {iv.text()}", runs, len(tasks))
+
+
+def _aggregates(left: dict, right, seed: int, with_mean: bool = True) -> str:
+    """Mean and IQM of each side over its tasks x seeds, with stratified-bootstrap intervals; for a
+    metric with runs that never got there (time to a threshold: inf), how many did instead."""
+    parts = []
+    for name, side in (("left", left), ("right", right)):
+        if not isinstance(side, dict):
+            continue
+        strata = [np.asarray(v) for v in side.values()]
+        values = np.concatenate(strata)
+        if np.isinf(values).any():
+            parts.append(f"{name}: {int(np.isfinite(values).sum())}/{len(values)} runs reached it")
+            continue
+        text = []
+        if with_mean:
+            text.append(
+                f"mean {stats.interval(strata, stats.mean, stats.seed_of(seed, name, 'mean')).text()}"
+            )
+        text.append(f"IQM {stats.interval(strata, stats.iqm, stats.seed_of(seed, name, 'iqm')).text()}")
+        parts.append(f"{name} " + ", ".join(text))
+    return "; ".join(parts)
+
+
+def evaluate_claims(
+    claims: list[dict], axes: list[str], grid: dict, records, late_fraction: float | None = None
+) -> list[ClaimResult]:
+    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord)."""
+    from raps.sweep.results import LATE_FRACTION, param_text, trial_metrics
+
+    fraction = LATE_FRACTION if late_fraction is None else late_fraction
+    trials = [(r.params, trial_metrics(r, fraction)) for r in records if r.status == "done"]
     out = []
     for claim in claims:
-        metric, op = claim.get("metric", "final_success"), claim["op"]
+        metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
         over, holds = _over(claim, axes), claim.get("holds", "most")
+        tolerance = claim.get("tolerance", 0.1)
         groups = [{over: param_text(fields.plain(v))} for v in grid[over]] if over else [{}]
-        tested, passed, details = 0, 0, []
+        counts = dict.fromkeys((HOLDS, NOT_HOLDS, INCONCLUSIVE, NOT_TESTED), 0)
+        details, compared = [], []
+        all_left, all_right = {}, {} if isinstance(claim["right"], dict) else claim["right"]
         for group in groups:
-            left, lname = _side_value(claim["left"], metric, trials, group)
-            right, rname = _side_value(claim["right"], metric, trials, group)
             label = group.get(over, "") if over else "all"
-            if left is None or right is None:
+            left, _ = _values(claim["left"], metric, trials, group)
+            right = claim["right"]
+            if isinstance(right, dict):
+                right, _ = _values(right, metric, trials, group)
+                if not right:
+                    left = {}
+            if not left:
+                counts[NOT_TESTED] += 1
                 details.append(f"{label}: not tested")
                 continue
-            tested += 1
-            ok = _compare(op, left, right, claim.get("tolerance", 0.1))
-            passed += ok
-            details.append(f"{label}: {left:.3g} {op} {right:.3g} {'yes' if ok else 'no'}")
+            for t, v in left.items():
+                all_left.setdefault(f"{label}/{t}", []).extend(v)
+            if isinstance(right, dict):
+                for t, v in right.items():
+                    all_right.setdefault(f"{label}/{t}", []).extend(v)
+            c = _compare_strata(left, right, op, tolerance, stats.seed_of(claim["claim"], label))
+            counts[c.verdict] += 1
+            compared.append(c)
+            runs = f"{c.runs[0]} vs {c.runs[1]}" if isinstance(right, dict) else f"{c.runs[0]}"
+            details.append(f"{label}: {c.statistic}, {runs} runs: {c.verdict}")
         scope = f"{over}s" if over else "comparison"
         test = f"{_describe(claim['left'], metric)} {op} {_describe(claim['right'], metric)}"
-        test += f" on {holds} of {len(groups)} {scope}"
-        if tested == 0:
-            verdict = "not tested"
-        else:
-            need = _needed(holds, len(groups))
-            verdict = "yes" if passed >= need else "no"
-            if tested < len(groups) and verdict == "no" and passed + (len(groups) - tested) >= need:
-                verdict = "not tested"  # the missing groups could still decide it
-        measured = f"{passed}/{tested} hold" + (
-            f" ({len(groups) - tested} not tested)" if tested < len(groups) else ""
-        )
-        measured += "; " + "; ".join(details[:12]) + (" ..." if len(details) > 12 else "")
-        out.append(ClaimResult(claim["claim"], test, measured, verdict))
+        test += (f" (within {tolerance:g})" if op == "~" else "") + f" on {holds} of {len(groups)} {scope}"
+        result = _result(claim, test, metric, over, holds, groups, counts, details, compared)
+        out.append(result(all_left, all_right))
     return out
+
+
+def _result(claim, test, metric, over, holds, groups, counts, details, compared):
+    """The claim's verdict from its groups' and the aggregates over all of them (given both sides)."""
+    return functools.partial(_verdict, claim, test, metric, over, holds, groups, counts, details, compared)
+
+
+def _verdict(claim, test, metric, over, holds, groups, counts, details, compared, left, right):  # noqa: C901
+    tested = len(groups) - counts[NOT_TESTED]
+    seed, op = stats.seed_of(claim["claim"], "aggregate"), claim["op"]
+    if tested == 0:
+        return ClaimResult(claim["claim"], test, "", "no finished trials", NOT_TESTED, details)
+    n_left = sum(map(len, left.values()))
+    n_right = sum(map(len, right.values())) if isinstance(right, dict) else 0
+    runs = f"{n_left} vs {n_right}" if isinstance(right, dict) else f"{n_left}"
+    runs += f" ({len(left)} cells)" if over else ""
+    if not over:
+        verdict, statistic = compared[0].verdict, compared[0].statistic
+    else:
+        need = _needed(holds, len(groups))
+        if counts[HOLDS] >= need:
+            verdict = HOLDS
+        elif counts[HOLDS] + counts[INCONCLUSIVE] + counts[NOT_TESTED] < need:
+            verdict = NOT_HOLDS
+        else:
+            verdict = NOT_TESTED if counts[INCONCLUSIVE] == 0 else INCONCLUSIVE
+        statistic = (
+            f"{over}s: {counts[HOLDS]} hold, {counts[INCONCLUSIVE]} inconclusive, {counts[NOT_HOLDS]} do not"
+            + (f", {counts[NOT_TESTED]} not tested" if counts[NOT_TESTED] else "")
+            + f" (needs {need} of {len(groups)})"
+        )
+        if isinstance(right, dict) and op != "~":
+            tasks = [t for t in left if t in right]
+            better, worse = (left, right) if op in (">", ">=") else (right, left)
+            strata = [np.asarray(better[t]) for t in tasks] + [np.asarray(worse[t]) for t in tasks]
+            if tasks and not all(np.isinf(s).all() for s in strata):
+                iv = stats.interval(strata, stats.improvement(len(tasks)), seed)
+                statistic += f"; overall P({'<' if op[0] == '<' else '>'}) {iv.text()}"
+    aggregates = _aggregates(left, right, seed, with_mean=bool(over) or isinstance(right, dict))
+    if aggregates:
+        statistic += f"; {aggregates}"
+    return ClaimResult(claim["claim"], test, statistic, runs, verdict, details)

@@ -43,6 +43,8 @@ class TrialRecord:
     """CPU, cores, Python and OS of the trial's last launch; blank in records from before it was kept."""
     rows: list[dict] = field(default_factory=list)
     evaluations: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+    """The run's config.json (its budget and evaluation settings); empty where the run has none."""
 
 
 def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
@@ -76,6 +78,7 @@ def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
                 machine=last.get("machine", ""),
                 rows=rows,
                 evaluations=(done or {}).get("evaluations", {}),
+                config=trial_files.read_json(directory / "runs" / tid / "config.json", {}) or {},
             )
         )
     return sweep, records
@@ -126,23 +129,98 @@ def _usage_metrics(evals: list[dict]) -> dict[str, float]:
     return out
 
 
-def trial_metrics(record: TrialRecord) -> dict[str, float]:
-    """Scalar results of one trial (what summary.csv averages and claims compare). Missing: absent."""
+#: The share of a run's budget whose evaluations make its late statistics (`late_success`, `held`).
+LATE_FRACTION = 0.2
+#: Evaluations in the running mean that time/steps/updates to a threshold are read from.
+WINDOW = 3
+HELD_AT = 0.5
+
+
+def budget(record: TrialRecord) -> tuple[str, float | None]:
+    """The axis of the run's budget and its size: CPU seconds (max_cpu_minutes), wall-clock seconds
+    (max_minutes) or env steps (total_steps); None where the run's config is not at hand."""
+    config = record.config.get("config", record.config)
+    for key, axis in (("max_cpu_minutes", "cpu_time"), ("max_minutes", "wall_time")):
+        if _float(config.get(key)) is not None:
+            return axis, 60.0 * float(config[key])
+    steps = _float(config.get("total_steps"))
+    return "env_steps", steps
+
+
+def late_evaluations(record: TrialRecord, evals: list[dict], fraction: float = LATE_FRACTION) -> list[dict]:
+    """The evaluations in the last `fraction` of the run along its budget's axis: of the budget, or of
+    the run where it stopped short of it (a step budget that a time budget cut); at least the last one."""
+    axis, size = budget(record)
+    xs = [_float(r.get(axis)) for r in evals]
+    if any(x is None for x in xs):  # an older run without the axis (cpu_time): along env steps
+        axis, size = "env_steps", None
+        xs = [float(r["env_steps"]) for r in evals]
+    end = _float(record.rows[-1].get(axis)) if record.rows else None
+    end = min(v for v in (size, end) if v is not None) if size is not None or end is not None else xs[-1]
+    late = [r for r, x in zip(evals, xs) if x >= (1.0 - fraction) * end]
+    return late or evals[-1:]
+
+
+def _reached(evals: list[dict], success: list[float], threshold: float) -> dict | None:
+    """The evaluation at which the running mean of `WINDOW` evaluations first reaches `threshold`,
+    counting only evaluations after the first gradient update: the middle evaluation of that first
+    window (so that a step in the curve is dated at the first evaluation past it whatever the cadence,
+    within one evaluation period), or None."""
+    trained = [(r, s) for r, s in zip(evals, success) if (_float(r.get("updates")) or 0) > 0]
+    for i in range(WINDOW - 1, len(trained)):
+        window = trained[i - WINDOW + 1 : i + 1]
+        if sum(s for _, s in window) / WINDOW >= threshold:
+            return window[WINDOW // 2][0]
+    return None
+
+
+def _evaluation_metrics(record: TrialRecord, evals: list[dict], late_fraction: float) -> dict[str, float]:
+    out: dict[str, float] = {}
+    success = [float(r["eval_success"]) for r in evals]
+    out["final_success"], out["best_success"] = success[-1], max(success)
+    late_rows = late_evaluations(record, evals, late_fraction)
+    late = [float(r["eval_success"]) for r in late_rows]
+    out["late_success"] = sum(late) / len(late)
+    out["held"] = sum(s >= HELD_AT for s in late) / len(late)
+    out["late_evaluations"] = float(len(late))
+    untrained = [s for r, s in zip(evals, success) if not (_float(r.get("updates")) or 0) > 0]
+    if untrained:
+        out["untrained_success"] = sum(untrained) / len(untrained)
+    returns = [_float(r.get("eval_return")) for r in evals]
+    if returns[-1] is not None:
+        out["final_return"] = returns[-1]
+    if any(v is not None for v in returns):
+        out["best_return"] = max(v for v in returns if v is not None)
+    late_returns = [_float(r.get("eval_return")) for r in late_rows]
+    late_returns = [v for v in late_returns if v is not None]
+    if late_returns:
+        out["late_return"] = sum(late_returns) / len(late_returns)
+    for thr in THRESHOLDS:
+        first = _reached(evals, success, thr)
+        for x in X_AXES:
+            value = _float(first.get(x)) if first is not None else math.inf
+            if value is not None:
+                out[f"{x}_to_{thr}"] = value
+    out.update(_usage_metrics(evals))
+    return out
+
+
+def trial_metrics(record: TrialRecord, late_fraction: float = LATE_FRACTION) -> dict[str, float]:
+    """Scalar results of one trial (what summary.csv averages and claims compare). Missing: absent.
+
+    final_success is the last evaluation; late_success the mean over the evaluations in the last
+    `late_fraction` of the budget, held the share of those at or above 0.5; untrained_success the mean
+    of the evaluations before the first gradient update (the untrained policy, never counted as
+    reaching a threshold); {x}_to_{t}: see `_reached` (inf if never reached)."""
     out: dict[str, float] = {}
     evals = [r for r in record.rows if _float(r.get("eval_success")) is not None]
     if evals:
-        success = [float(r["eval_success"]) for r in evals]
-        out["final_success"], out["best_success"] = success[-1], max(success)
-        returns = [_float(r.get("eval_return")) for r in evals]
-        if returns[-1] is not None:
-            out["final_return"] = returns[-1]
-        if any(v is not None for v in returns):
-            out["best_return"] = max(v for v in returns if v is not None)
-        for thr in THRESHOLDS:
-            first = next((r for r, s in zip(evals, success) if s >= thr), None)
-            for x in X_AXES:
-                out[f"{x}_to_{thr}"] = math.inf if first is None else float(first[x])
-        out.update(_usage_metrics(evals))
+        out.update(_evaluation_metrics(record, evals, late_fraction))
+    shares = [_float(r.get("cpu_share")) for r in record.rows]
+    shares = [v for v in shares if v is not None]
+    if shares:
+        out["min_cpu_share"] = min(shares)
+        out["mean_cpu_share"] = sum(shares) / len(shares)
     if record.rows:
         for x in X_AXES:
             if _float(record.rows[-1].get(x)) is not None:
