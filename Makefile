@@ -21,4 +21,4 @@ lint: setup
 	$(VENV)/bin/ruff check raps tests && $(VENV)/bin/ruff format --check raps tests
 
 bench: setup
-	$(VENV)/bin/raps bench all
+	$(VENV)/bin/raps bench all --record docs/benchmarks.md

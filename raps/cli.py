@@ -137,7 +137,9 @@ def _plot(options: Plot, _args: Sequence[str]) -> int:
 
 
 def _bench(options, _args: Sequence[str]) -> int:
-    options.run()
+    from raps.bench.registry import run_benchmark
+
+    run_benchmark(options)
     return 0
 
 
@@ -292,7 +294,9 @@ COMMANDS: dict[str, Command] = {
         lambda: Plot,
         _plot,
     ),
-    "bench": Command("benchmarks; results are appended to docs/benchmarks.md", _benchmarks, _bench),
+    "bench": Command(
+        "benchmarks: each prints its report; --record FILE appends it to a file too", _benchmarks, _bench
+    ),
     "tasks": Command("list the registered task ids (or each suite's control modes)", lambda: Tasks, _tasks),
     "demo": Command(
         "a short SAC run over primitives, then the scripted solutions of every suite: videos + plots",

@@ -37,11 +37,12 @@ def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, extr
 @pytest.mark.train_smoke
 def test_learning_benchmark_runs_both_controls_with_the_reward_and_placement_asked_for(tmp_path, monkeypatch):
     from raps.bench import learning
+    from raps.bench.common import recording
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("RAPS_BENCH_FILE", str(tmp_path / "bench.md"))
     out = tmp_path / "out"
-    summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=out, reward="dense", task_seed=3)
+    with recording(tmp_path / "bench.md"):
+        summary = learning.run(tasks=(TASK,), seeds=(0,), minutes=0.02, out=out, reward="dense", task_seed=3)
     assert set(summary) == {(TASK, "primitives", 0), (TASK, "raw", 0)}
     for control in ("primitives", "raw"):
         (run,) = (out / "learning-dense-t3-cpu" / "runs").glob(f"{TASK}_s0_{control}_*")  # a sweep's trial
@@ -54,4 +55,5 @@ def test_learning_benchmark_runs_both_controls_with_the_reward_and_placement_ask
         )
     report = (tmp_path / "bench.md").read_text()
     assert "raps bench learning --minutes 0.02 --reward dense --task-seed 3" in report
-    assert (tmp_path / "docs" / "plots" / f"learning_{TASK}_dense_t3.png").exists()
+    assert (tmp_path / "plots" / f"learning_{TASK}_dense_t3.png").exists()  # beside the record
+    assert not (tmp_path / "docs").exists()

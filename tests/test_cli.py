@@ -96,6 +96,7 @@ def _record_calls(monkeypatch, module, function: str, calls: list) -> None:
 
 def test_bench_all_runs_the_quick_set_with_each_default_or_the_given_task(monkeypatch):
     from raps.bench import episode, overhead, render, stop_tolerance
+    from raps.bench.latency import RobotLatency
 
     calls = []
     for module in (overhead, render, episode, stop_tolerance):
@@ -104,7 +105,7 @@ def test_bench_all_runs_the_quick_set_with_each_default_or_the_given_task(monkey
     assert [(c[1], c[2]) for c in calls] == [
         (("metaworld-drawer-close",), {"success_check_every": 50}),
         (("metaworld-drawer-close",), {}),
-        (("metaworld-drawer-close",), {}),
+        (("metaworld-drawer-close",), {"latency": RobotLatency()}),
         (("metaworld-reach",), {}),
     ]
     calls.clear()
@@ -112,7 +113,7 @@ def test_bench_all_runs_the_quick_set_with_each_default_or_the_given_task(monkey
     assert [(c[1], c[2]) for c in calls] == [
         (("kitchen-microwave",), {"success_check_every": 10}),
         (("kitchen-microwave",), {}),
-        (("kitchen-microwave",), {}),
+        (("kitchen-microwave",), {"latency": RobotLatency()}),
         (("kitchen-microwave",), {}),
     ]
 

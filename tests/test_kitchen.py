@@ -283,10 +283,11 @@ def test_joint_velocity_success_detection():
 
 def test_kitchen_benchmarks_run_from_the_cli(tmp_path, monkeypatch):
     from raps.bench import overhead
+    from raps.bench.common import recording
     from raps.cli import parse
 
     for name in ("overhead", "render", "episode"):
         assert parse(["bench", name, "--task", "kitchen-microwave"]).task == "kitchen-microwave"
-    monkeypatch.setenv("RAPS_BENCH_FILE", str(tmp_path / "bench.md"))
-    result = overhead.run("kitchen-microwave", repeats=2)
+    with recording(tmp_path / "bench.md"):
+        result = overhead.run("kitchen-microwave", repeats=2)
     assert result["ratio"] > 0 and "kitchen-microwave" in (tmp_path / "bench.md").read_text()

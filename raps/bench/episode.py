@@ -9,6 +9,7 @@ parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -80,9 +81,25 @@ def _episode(env, rng) -> tuple[float, int, int]:
     return time.perf_counter() - t0, decisions, low
 
 
+def latency_flags(latency: RobotLatency) -> str:
+    """The `raps bench episode` flags that give `latency` (those of its parameters not at the default)."""
+    default = RobotLatency()
+    return "".join(
+        f" --{f.name.removesuffix('_s').replace('_', '-')}-ms {getattr(latency, f.name) * 1e3:g}"
+        for f in dataclasses.fields(latency)
+        if getattr(latency, f.name) != getattr(default, f.name)
+    )
+
+
 def run(
-    task_id: str = "metaworld-drawer-close", episodes: int = 5, write: bool = True, robot: str | None = None
+    task_id: str = "metaworld-drawer-close",
+    episodes: int = 5,
+    write: bool = True,
+    robot: str | None = None,
+    latency: RobotLatency | None = None,
 ) -> dict:
+    """Measure the simulated episodes and model them on a robot with `latency` (default: the model's
+    defaults, `raps.bench.latency.ASSUMPTIONS`)."""
     rng = np.random.default_rng(0)
     prim = raps.make(task_id, obs="pixels", control="primitives", robot=robot)
     raw = raps.make(task_id, obs="pixels", control="raw", robot=robot)
@@ -94,7 +111,7 @@ def run(
     p_dec, r_dec = p_runs[0][1], r_runs[0][1]
     p_low, r_low = median([r[2] for r in p_runs]), median([r[2] for r in r_runs])
     ours, low_level_step_s = suite_protocol(prim)
-    latency = RobotLatency()
+    latency = latency or RobotLatency()
     paper_ratio = PAPER_RAW_EPISODE_S / PAPER_PRIMITIVE_EPISODE_S
     result = {
         "prim_s": p_s,
@@ -112,7 +129,7 @@ def run(
             f"raps bench robosuite-episode --task {task_id} --robot {robot}"
             if robot
             else (f"raps bench episode --task {task_id}")
-        )
+        ) + latency_flags(latency)
         append_report(
             f"Episode cost: simulation measured, real robot modelled ({task_id}{on})",
             command,

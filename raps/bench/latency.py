@@ -248,6 +248,11 @@ def scenarios(ours: EpisodeProtocol, low_level_step_s: float, latency: RobotLate
 
 
 def _parameter_lines(latency: RobotLatency) -> list[str]:
+    default = RobotLatency()
+
+    def source(name: str) -> str:
+        return ASSUMPTIONS[name] if getattr(latency, name) == getattr(default, name) else "given"
+
     return [
         "- real-robot latency model (`raps.bench.latency.speedup`): per decision = policy + round trip + "
         "image capture; raw episode = raw steps x (low-level actions per raw step x control period + per "
@@ -255,10 +260,10 @@ def _parameter_lines(latency: RobotLatency) -> list[str]:
         "per decision); a primitive's low-level actions stream at the control period with no policy call, "
         "frame or round trip each (assumed: its controller runs beside the robot)",
         f"- control period {latency.control_period_s * 1e3:.3f} ms per low-level action: "
-        f"{ASSUMPTIONS['control_period_s']}",
-        f"- policy latency {latency.policy_latency_s * 1e3:.1f} ms: {ASSUMPTIONS['policy_latency_s']}",
-        f"- image capture {latency.image_capture_s * 1e3:.1f} ms: {ASSUMPTIONS['image_capture_s']}",
-        f"- round trip {latency.round_trip_s * 1e3:.1f} ms: {ASSUMPTIONS['round_trip_s']}",
+        f"{source('control_period_s')}",
+        f"- policy latency {latency.policy_latency_s * 1e3:.1f} ms: {source('policy_latency_s')}",
+        f"- image capture {latency.image_capture_s * 1e3:.1f} ms: {source('image_capture_s')}",
+        f"- round trip {latency.round_trip_s * 1e3:.1f} ms: {source('round_trip_s')}",
     ]
 
 

@@ -1,7 +1,8 @@
 """Learning benchmark on CPU from state: SAC over primitives vs SAC over raw actions, equal wall-clock
 budget per run, several seeds and tasks. A thin use of `raps sweep`: the runs are the trials of a local
 sweep (two at a time, one CPU and one torch thread each) in `bench_out/learning/<sweep name>-cpu/`;
-results: curves (success vs wall-clock / env steps / updates) as PNGs and a table in docs/benchmarks.md."""
+results: curves (success vs wall-clock / env steps / updates) as PNGs and a table (printed; with
+`--record FILE` appended to FILE, the curves in its directory's plots/)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import re
 from pathlib import Path
 
 from raps.analysis.plots import load_metrics, plot_runs
-from raps.bench.common import append_report
+from raps.bench.common import append_report, recorded_to
 
 
 def _data(
@@ -143,13 +144,17 @@ def run(
     tag = ("" if reward == "sparse" else f"_{reward}") + ("" if task_seed is None else f"_t{task_seed}")
     tag += f"_{flag_tag.replace('.', '_').replace('-', '_')}" if flag_tag else ""
     placement = "" if task_seed is None else f", placement of task seed {task_seed}"
+    # The curves go beside the file the report is recorded in (docs/plots for docs/benchmarks.md), or
+    # into `out` when it is only printed.
+    record = recorded_to() if write else None
+    plots = (record.parent if record is not None else Path(out)) / "plots"
     for task in tasks:
         png = plot_runs(
             [runs[(task, c, s)] for c in ("primitives", "raw") for s in seeds],
-            Path("docs/plots") / f"learning_{task}{tag}.png",
+            plots / f"learning_{task}{tag}.png",
             title=f"SAC from state, {task}, {reward} reward{placement}: primitives vs raw, {minutes:g} min",
         )
-        lines.append(f"\n![{task}](plots/{png.name})")
+        lines.append(f"\n![{task}](plots/{png.name})" if record is not None else f"\n- curves: {png}")
     if write:
         flags = ("" if reward == "sparse" else f" --reward {reward}") + (
             "" if task_seed is None else f" --task-seed {task_seed}"

@@ -10,9 +10,13 @@ binding beyond `raps` itself.
 from __future__ import annotations
 
 import dataclasses
+import math
 import shlex
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal, Protocol
+
+from raps.bench.common import recording
 
 
 class Options(Protocol):
@@ -29,6 +33,23 @@ class Benchmark:
     """One line, listed by `raps bench --help`."""
 
 
+@dataclass
+class Recorded:
+    """The flag every benchmark has: where its report is recorded besides being printed."""
+
+    record: Path | None = None
+    """Also append the report (with date, machine and command) to this Markdown file, created with a
+    title if new in a directory that exists, e.g. --record docs/benchmarks.md (the project's record);
+    default: print it only."""
+
+
+def run_benchmark(options: Options) -> None:
+    """Run a benchmark with its options: its report is printed, and appended to `options.record` where
+    one is given (checked first). `raps bench NAME` runs this."""
+    with recording(getattr(options, "record", None)):
+        options.run()
+
+
 def _check_positive(flag: str, value: int | float) -> None:
     if value <= 0:
         raise ValueError(f"--{flag} must be a positive number, got {value}")
@@ -42,7 +63,7 @@ def _task_list(flag_value: str) -> tuple[str, ...]:
 
 
 @dataclass
-class Overhead:
+class Overhead(Recorded):
     task: str = "metaworld-drawer-close"
     """Task id."""
     success_check_every: int = 50
@@ -56,7 +77,7 @@ class Overhead:
 
 
 @dataclass
-class Render:
+class Render(Recorded):
     task: str = "metaworld-drawer-close"
     """Task id."""
 
@@ -67,18 +88,45 @@ class Render:
 
 
 @dataclass
-class Episode:
+class Episode(Recorded):
     task: str = "metaworld-drawer-close"
     """Task id."""
+    control_period_ms: float | None = None
+    """Real-robot model: time one low-level action takes on your arm, ms (default: 0.347, the period
+    the paper's two xArm6 episode times imply)."""
+    policy_latency_ms: float | None = None
+    """Real-robot model: policy network forward per decision, ms (default: 2)."""
+    round_trip_ms: float | None = None
+    """Real-robot model: command and state round trip to the arm controller per decision, ms
+    (default: 10)."""
+    image_capture_ms: float | None = None
+    """Real-robot model: wait for a camera observation per decision, ms (default: 16.7, half a frame
+    of a 30 frames/s camera)."""
+
+    def latency(self):
+        """The `raps.bench.latency.RobotLatency` of these flags (a flag not given keeps its default)."""
+        from raps.bench.latency import RobotLatency
+
+        given = {}
+        for name in ("control_period", "policy_latency", "round_trip", "image_capture"):
+            value = getattr(self, f"{name}_ms")
+            if value is None:
+                continue
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(
+                    f"--{name.replace('_', '-')}-ms must be a finite number >= 0 (ms), got {value}"
+                )
+            given[f"{name}_s"] = value / 1e3
+        return RobotLatency(**given)
 
     def run(self) -> None:
         from raps.bench import episode
 
-        episode.run(self.task)
+        episode.run(self.task, latency=self.latency())
 
 
 @dataclass
-class StopTolerance:
+class StopTolerance(Recorded):
     task: str = "metaworld-reach"
     """Task id."""
 
@@ -89,7 +137,7 @@ class StopTolerance:
 
 
 @dataclass
-class Learning:
+class Learning(Recorded):
     task: str = "metaworld-drawer-close,metaworld-sweep-into"
     """Task ids, comma-separated."""
     seeds: int = 3
@@ -121,7 +169,7 @@ class Learning:
 
 
 @dataclass
-class DreamerThroughput:
+class DreamerThroughput(Recorded):
     obs: Literal["pixels", "state"] = "pixels"
     """The observations of the timed batches."""
     compare: bool = False
@@ -134,7 +182,7 @@ class DreamerThroughput:
 
 
 @dataclass
-class RobosuiteOverhead:
+class RobosuiteOverhead(Recorded):
     task: str = "robosuite-lift"
     """Task id."""
     robot: str = "Panda"
@@ -155,7 +203,7 @@ class RobosuiteEpisode(RobosuiteOverhead):
 
 
 @dataclass
-class RobosuiteScripted:
+class RobosuiteScripted(Recorded):
     task: str = "robosuite-lift,robosuite-door"
     """Task ids, comma-separated."""
     robot: str | None = None
@@ -172,7 +220,7 @@ class RobosuiteScripted:
 
 
 @dataclass
-class SweepOverhead:
+class SweepOverhead(Recorded):
     task: str = "metaworld-drawer-close"
     """Task id."""
     steps: int = 1000
@@ -186,7 +234,7 @@ class SweepOverhead:
 
 
 @dataclass
-class SkillsOverhead:
+class SkillsOverhead(Recorded):
     task: str = "metaworld-drawer-close,kitchen-microwave,robosuite-lift"
     """Task ids, comma-separated (one per suite)."""
 
@@ -197,7 +245,7 @@ class SkillsOverhead:
 
 
 @dataclass
-class ImportTime:
+class ImportTime(Recorded):
     repeats: int = 7
     """Fresh interpreters per module (median)."""
 
@@ -213,7 +261,7 @@ QUICK = ("overhead", "render", "episode", "stop-tolerance")
 
 
 @dataclass
-class All:
+class All(Recorded):
     task: str | None = None
     """Task id for every benchmark of the set (default: each benchmark's own)."""
     success_check_every: int = 50
