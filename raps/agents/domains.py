@@ -212,14 +212,18 @@ TRAIN: dict[str, Domain] = {
     "frame_stack": POSITIVE,
     "log_every": POSITIVE,
     "eval_every": POSITIVE,
-    "eval_count": Integer(1, optional=True),
+    "eval_count": Integer(
+        1, optional=True, what="a positive integer (evaluations over the budget) or None (eval_every)"
+    ),
     "eval_episodes": POSITIVE,
     "eval_starts": Choice(("reset", "offsets")),
-    "eval_start_radius": Real(0, 0.5, what="between 0 and 0.5 (m)"),
+    "eval_start_radius": Real(0, 0.5, open_low=True, what="a number in (0, 0.5] (m)"),
     "checkpoint_every": POSITIVE,
     "video": Flag(),
     "max_minutes": Real(0, open_low=True, optional=True, what="a positive number of minutes or None"),
-    "max_cpu_minutes": Real(0, open_low=True, optional=True, what="a positive number of minutes or None"),
+    "max_cpu_minutes": Real(
+        0, open_low=True, optional=True, what="a positive number of CPU minutes per CPU held, or None"
+    ),
     "dummy": Choice(tuple(DUMMIES)),
     "primitive_set": Rule("primitive names (a,b,c) or None", _names),
     "progress": Flag(),
