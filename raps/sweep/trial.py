@@ -189,10 +189,31 @@ def _log_tail(path: Path, lines: int = 15) -> str:
         return ""
 
 
+def assigned_gpus() -> list[int]:
+    """The GPUs Ray assigned to the trial running in this process (the ids it puts in the process's
+    CUDA_VISIBLE_DEVICES); [] outside Ray or for a trial that holds no GPU. Ray is not imported here:
+    a process that has not imported it is not a Ray worker."""
+    ray = sys.modules.get("ray")
+    if ray is None or not ray.is_initialized():
+        return []
+    return [int(i) for i in ray.get_gpu_ids() if str(i).isdigit()]  # (a UUID is no EGL device index)
+
+
+def gpu_render_env() -> dict[str, str]:
+    """For a trial that holds a GPU: render on it. MuJoCo's EGL backend picks its device by
+    MUJOCO_EGL_DEVICE_ID, not by CUDA_VISIBLE_DEVICES (which only torch follows), so without this every
+    trial of a several-GPU node would render on the first GPU. A trial holding several renders on its
+    first; {} for a trial without a GPU."""
+    gpus = assigned_gpus()
+    return {"MUJOCO_EGL_DEVICE_ID": str(gpus[0])} if gpus else {}
+
+
 def child_env(cpus: float) -> dict:
     threads = str(max(1, int(cpus)))
     # torch (and numpy's BLAS) take their thread count from these: one per CPU the trial holds.
-    return {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "PYTHONUNBUFFERED": "1"}
+    env.update(gpu_render_env())
+    return env
 
 
 def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
