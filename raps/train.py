@@ -29,7 +29,7 @@ from raps.agents.common import make_env
 from raps.agents.config import DUMMIES, Derived, TrainConfig, primitive_names
 from raps.agents.domains import check_domains
 from raps.agents.sb3.options import check_options
-from raps.runs import MetricsLog
+from raps.runs import MetricsLog, stop
 
 #: Importable from here as before the layers were split (callers and tests use these names).
 __all__ = [
@@ -217,12 +217,13 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         cfg = dataclasses.replace(cfg, run_dir=run, primitive_set=primitive_names(cfg))
     derived = derive(cfg)
     (run / "config.json").write_text(json.dumps(runs.config_to_json(cfg, derived), indent=2))
-    if cfg.algo == "dreamer":
-        from raps.agents.dreamer.trainer import train_dreamer
+    with stop.on_sigterm():  # SIGTERM: checkpoint at the next boundary, then Terminated (exit 143)
+        if cfg.algo == "dreamer":
+            from raps.agents.dreamer.trainer import train_dreamer
 
-        train_dreamer(cfg, derived, run)
-    else:
-        from raps.agents.sb3.trainer import train_sb3
+            train_dreamer(cfg, derived, run)
+        else:
+            from raps.agents.sb3.trainer import train_sb3
 
-        train_sb3(cfg, derived, run)
+            train_sb3(cfg, derived, run)
     return run

@@ -9,6 +9,7 @@ import json
 import math
 import resource
 import shutil
+import sys
 import time
 from collections import Counter
 from collections.abc import Iterable
@@ -18,6 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
+from raps.runs import stop
 from raps.runs.checkpoints import drop_superseded, write_checkpoint
 from raps.runs.metrics import MetricsLog, eval_usage_row, eval_usage_tag
 
@@ -157,7 +159,10 @@ class RunRecorder:
         self.best = json.loads(saved.read_text()) if saved.exists() else c.get("best")
         #: The last boundary handled (a resumed run's checkpoint was handled before it was saved).
         self.done_step = c.get("step", -1)
-        self.window: list[tuple[float, bool]] = []  # (return, success) of episodes since the last row
+        #: (return, success) of episodes since the last row (a checkpoint between rows keeps them).
+        self.window: list[tuple[float, bool]] = [(float(r), bool(s)) for r, s in c.get("window", [])]
+        #: The step a stop request (SIGTERM, `raps.runs.stop`) ended the run at, after its checkpoint.
+        self.interrupted: int | None = None
         self._wall_offset = c.get("wall_time", 0.0)
         self._cpu_offset = c.get("cpu_time", 0.0)
         self._t0 = time.perf_counter()
@@ -230,10 +235,21 @@ class RunRecorder:
                 self.keep_if_best(step)
         if evaluated or s.due(s.log_every, step, since):
             self.write_row(step, evaluated)
-        if final or s.due(s.checkpoint_every, step, since):
+        # A stop request (SIGTERM) ends the run at this boundary, with a checkpoint to resume from.
+        stopping = not final and stop.requested()
+        if final or stopping or s.due(s.checkpoint_every, step, since):
             latest = write_checkpoint(self.run, step, self.learner.save_checkpoint, self.counters(step))
             drop_superseded(self.run, latest, getattr(self.learner, "resume_files", ()))
         self.done_step = step
+        if stopping:
+            self.interrupted = step
+
+    def raise_if_interrupted(self) -> None:
+        """`raps.runs.stop.Terminated` (exit status 143) if a stop request ended the run early."""
+        if self.interrupted is not None:
+            error = stop.Terminated(self.run, self.interrupted)
+            print(error, file=sys.stderr)
+            raise error
 
     def keep_if_best(self, step: int) -> None:
         """Save the policy to <run>/best when this evaluation beats every earlier one (higher success;
@@ -302,4 +318,5 @@ class RunRecorder:
             "last_eval": self.last_eval,
             "episodes": self.episodes,
             "best": self.best,
+            "window": [[float(r), bool(s)] for r, s in self.window],
         }

@@ -246,10 +246,13 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
         recorder.advance_progress(step - prev_step)
         last = step >= cfg.total_steps or recorder.out_of_time()
         recorder.boundary(step, since=prev_step, final=last)
+        if recorder.interrupted is not None:
+            break  # stopped by SIGTERM, after a checkpoint at this step
     recorder.close_progress()
     scalars.close()
-    if cfg.video:
+    if cfg.video and recorder.interrupted is None:
         write_video(agent, cfg, derived, run, step)
+    recorder.raise_if_interrupted()
 
 
 def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeReplay:

@@ -185,6 +185,8 @@ class RunCallback(BaseCallback):
         if not final and step > 0 and self.recorder.out_of_time():
             final = self.out_of_time = True  # wrap up here; the next step tells SB3 to stop
         self.recorder.boundary(step, since=step - self.quantum, final=final)
+        if self.recorder.interrupted is not None:
+            self.out_of_time = True  # stopped by SIGTERM after a checkpoint: the next step ends learn
 
 
 def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
@@ -248,11 +250,13 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     remaining = total - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=callback, reset_num_timesteps=False, log_interval=10**9)
-    callback.boundary(model.num_timesteps, final=True)
-    if cfg.video:
-        write_video(model, cfg, derived, run, model.num_timesteps)
+    if recorder.interrupted is None:
+        callback.boundary(model.num_timesteps, final=True)
+        if cfg.video:
+            write_video(model, cfg, derived, run, model.num_timesteps)
     venv.close()
     eval_venv.close()
+    recorder.raise_if_interrupted()
 
 
 def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
