@@ -98,6 +98,9 @@ class Report:
     checkpoints (merged into an earlier archive of the same experiment); the report is then made from
     it. Copy it to <storage>/<name>-<scale> and `raps sweep FILE --resume` to continue the sweep on
     another machine."""
+    late_fraction: float = 0.2
+    """The share of each run's budget whose evaluations make its late_success and held (the claims'
+    default metric), in (0, 1]."""
 
 
 def _check_positive(flag: str, value: int) -> None:
@@ -226,7 +229,9 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
 
 def _report(options: Report, _args: Sequence[str]) -> int:
     from raps.sweep.report import write_report
+    from raps.sweep.results import check_late_fraction
 
+    check_late_fraction(options.late_fraction)
     if not options.sweep_dirs:
         raise ValueError("give at least one sweep directory (<storage>/<name>-<scale>)")
     if len(options.sweep_dirs) > 1:
@@ -234,7 +239,10 @@ def _report(options: Report, _args: Sequence[str]) -> int:
 
         if options.out is None:
             raise ValueError("--out is needed with several sweep directories (their combined report)")
-        print(f"wrote {write_combined_report(list(options.sweep_dirs), options.out, options.archive)}")
+        report = write_combined_report(
+            list(options.sweep_dirs), options.out, options.archive, options.late_fraction
+        )
+        print(f"wrote {report}")
         return 0
     source, out = options.sweep_dirs[0], options.out
     if options.archive:
@@ -243,7 +251,7 @@ def _report(options: Report, _args: Sequence[str]) -> int:
         out = out if out is not None else source / "report"
         source = archive_sweep(source, out)
         print(f"wrote {source}")
-    print(f"wrote {write_report(source, out)}")
+    print(f"wrote {write_report(source, out, options.late_fraction)}")
     return 0
 
 

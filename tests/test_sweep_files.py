@@ -8,6 +8,7 @@ import math
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("yaml")
@@ -15,7 +16,13 @@ pytest.importorskip("yaml")
 from raps.sweep import fields  # noqa: E402
 from raps.sweep.claims import evaluate_claims  # noqa: E402
 from raps.sweep.experiment import load, parse  # noqa: E402
-from raps.sweep.results import TrialRecord, summary_rows, trial_metrics, write_results  # noqa: E402
+from raps.sweep.results import (  # noqa: E402
+    TrialRecord,
+    load_records,
+    summary_rows,
+    trial_metrics,
+    write_results,
+)
 
 EXPERIMENTS = sorted(Path(__file__).resolve().parents[1].glob("experiments/*.yaml"))
 
@@ -214,8 +221,11 @@ def _rows(successes, steps=10, extra=None):
 def test_trial_metrics_final_best_and_first_reach():
     m = trial_metrics(_record("a", {}, _rows([0.0, None, 0.6, 1.0, 0.2])))
     assert (m["final_success"], m["best_success"]) == (0.2, 1.0)
-    assert (m["env_steps_to_0.5"], m["wall_time_to_0.5"], m["updates_to_0.5"]) == (30.0, 4.5, 10.0)
-    assert m["env_steps_to_0.9"] == 40.0 and m["final_env_steps"] == 50.0
+    # Reached where the running mean of 3 evaluations after the first update (0.6, 1.0, 0.2) first gets
+    # there, dated at that window's middle evaluation; the first evaluation (0 updates) never counts.
+    assert (m["env_steps_to_0.5"], m["wall_time_to_0.5"], m["updates_to_0.5"]) == (40.0, 6.0, 15.0)
+    assert m["env_steps_to_0.9"] == math.inf and m["final_env_steps"] == 50.0
+    assert m["untrained_success"] == 0.0
     assert trial_metrics(_record("b", {}, _rows([0.0, 0.4])))["env_steps_to_0.5"] == math.inf
 
 
@@ -232,12 +242,10 @@ def test_summary_averages_over_seeds_and_counts_failures():
     assert (row["trials"], row["finished"], row["failures"]) == (4, 2, 1)
     assert float(row["final_success_mean"]) == 0.75
     assert float(row["final_success_std"]) == pytest.approx(math.sqrt(0.125))
-    assert row["reached_0.5"] == "2/2" and float(row["env_steps_to_0.5_mean"]) == 15.0
-    assert (
-        row["reached_0.9"] == "1/2"
-        and float(row["env_steps_to_0.9_mean"]) == 20.0
-        and row["env_steps_to_0.9_std"] == ""
-    )
+    # Two evaluations after the first update are fewer than the 3-evaluation window: not reached.
+    assert row["reached_0.5"] == "0/2" and row["env_steps_to_0.5_mean"] == ""
+    # Late success (no budget recorded: the last fifth of each run, at least its last evaluation).
+    assert float(row["late_success_mean"]) == 0.75 and float(row["held_mean"]) == 1.0
 
 
 def _claim_records():
@@ -256,31 +264,36 @@ def _claim_records():
 
 
 @pytest.mark.parametrize(
-    "claim,holds,measured",
+    "claim,holds,statistic",
     [
-        ({"left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}, "yes", "2/3 hold"),
+        # t1 1.0 vs 0.0 and t2 0.8 vs 0.2 on both seeds hold with certainty, t3 0.0 vs 0.5 does not.
+        (
+            {"left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}},
+            "holds",
+            "tasks: 2 hold, 0 inconclusive, 1 do not (needs 2 of 3); overall P(>) 0.67 [0.67, 0.67]",
+        ),
         (
             {"left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}, "holds": "all"},
-            "no",
-            "2/3",
+            "does not hold",
+            "tasks: 2 hold",
         ),
-        ({"left": {"control": "raw"}, "op": ">", "right": 0.4, "holds": 1}, "yes", "1/3 hold"),
+        ({"left": {"control": "raw"}, "op": ">", "right": 0.4, "holds": 1}, "holds", "tasks: 1 hold"),
         (
             {"left": {"control": "primitives", "task": "t2"}, "op": "~", "right": 0.85, "tolerance": 0.1},
-            "yes",
-            "1/1",
+            "holds",
+            "mean 0.80 [0.80, 0.80]",
         ),
         (
             {"left": {"control": "primitives"}, "op": "<", "right": {"control": "raw"}, "over": None},
-            "no",
-            "0/1",
+            "does not hold",
+            "P(<) 0.33 [0.33, 0.33]",
         ),
     ],
 )
-def test_claims_are_checked_per_task_against_the_finished_trials(claim, holds, measured):
+def test_claims_are_checked_per_task_against_the_finished_trials(claim, holds, statistic):
     grid = {"task": ["t1", "t2", "t3"], "control": ["primitives", "raw"], "seed": [0, 1]}
     (result,) = evaluate_claims([{"claim": "c", **claim}], list(grid), grid, _claim_records())
-    assert result.holds == holds and result.measured.startswith(measured)
+    assert result.holds == holds and result.statistic.startswith(statistic), result
 
 
 def test_a_claim_without_finished_trials_is_not_tested():
@@ -350,7 +363,8 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     _fake_sweep(tmp_path / "s", with_usage)
     report = write_report(tmp_path / "s", tmp_path / "out")
     text = report.read_text()
-    assert "| prims win |" in text and "| yes |" in text  # primitives 1.0 vs raw 0.0 on both tasks
+    # primitives 1.0 vs raw 0.0 late in training on both tasks: late_success 0.75 vs 0.0 per seed.
+    assert "| prims win |" in text and "| **holds** |" in text
     assert "raps sweep unit.yaml" in text and "raps train" in text
     # Each finished, time-budgeted trial gets the step-budget command that reproduces it exactly.
     # ... with the trial's torch threads (one per CPU it held), on which its floating-point results depend.
@@ -719,3 +733,62 @@ def test_curve_legends_count_only_the_seeds_that_have_data():
     )
     assert [line.get_label() for line in ax.get_lines()] == ["primitives (n=1)"]
     plt.close(fig)
+
+
+def test_a_regenerated_report_is_byte_identical(tmp_path):
+    from raps.sweep.report import write_report
+
+    _fake_sweep(tmp_path / "s", with_usage=True)
+    first = write_report(tmp_path / "s", tmp_path / "a").read_text()
+    second = write_report(tmp_path / "s", tmp_path / "b").read_text()
+    assert first == second and "[95% interval]" in first and "## Evaluation protocol" in first
+    assert (tmp_path / "a" / "summary.csv").read_bytes() == (tmp_path / "b" / "summary.csv").read_bytes()
+    figures = sorted(p.name for p in (tmp_path / "a").glob("*.png"))
+    assert "aggregate.png" in figures and "curves_env_steps.png" in figures
+    assert all((tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes() for f in figures)
+
+
+def test_a_curve_runs_to_its_longest_seed_and_counts_the_seeds_behind_each_point():
+    from raps.sweep.figures import curve
+
+    short = ([0.0, 100.0, 200.0], [0.0, 0.5, 1.0])
+    long = ([0.0, 200.0, 400.0, 800.0], [0.0, 0.5, 0.5, 1.0])
+    c = curve([short, long], seed=0)
+    assert c.grid[-1] == 800.0 and c.seeds[0] == 2 and c.seeds[-1] == 1
+    assert set(np.unique(c.seeds)) == {1, 2}
+    # Where both seeds run the band is a bootstrap interval inside the values' range; beyond the short
+    # seed's end the line is the long seed alone (no band).
+    both = c.seeds == 2
+    assert (c.low[both] >= 0).all() and (c.high[both] <= 1).all()
+    assert (c.low <= c.mean).all() and (c.mean <= c.high).all()
+    alone = c.seeds == 1
+    np.testing.assert_allclose(c.low[alone], c.mean[alone])
+    np.testing.assert_allclose(c.mean[c.grid == 800.0], [1.0])
+    # Seeded: the same band twice.
+    np.testing.assert_array_equal(curve([short, long], seed=0).low, c.low)
+
+
+def test_aggregate_figures_and_their_intervals(tmp_path):
+    from raps.sweep import stats
+    from raps.sweep.figures import aggregate, improvement, plot_aggregates, profile
+
+    strata = [np.array([1.0, 1.0, 0.0]), np.array([0.5, 0.5, 0.5])]
+    iv = aggregate(strata, stats.mean, seed=1)
+    assert iv.point == pytest.approx(3.5 / 6) and iv.low < iv.point < iv.high <= 1.0
+    point, low, high = profile(strata, seed=1)
+    assert point[0] == pytest.approx(5 / 6) and point[-1] == 0.0 and (low <= point).all()
+    ones = {"t1": np.ones(3), "t2": np.ones(3)}
+    zeros = {"t1": np.zeros(3), "t2": np.zeros(3)}
+    p, n = improvement(ones, zeros, seed=1)
+    assert n == 2 and (p.point, p.low, p.high) == (1.0, 1.0, 1.0)
+
+    _fake_sweep(tmp_path / "s", with_usage=False)
+    sweep, records = load_records(tmp_path / "s")
+    for name in "abc":
+        (tmp_path / name).mkdir()
+    first = plot_aggregates(sweep, records, tmp_path / "a")
+    assert [p.name for p in first] == ["aggregate.png", "profile.png", "improvement.png"]
+    second = plot_aggregates(sweep, records, tmp_path / "b")
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]  # byte-identical
+    one_task = [r for r in records if r.params["task"] == records[0].params["task"]]
+    assert plot_aggregates(sweep, one_task, tmp_path / "c") == []  # one task: no aggregate figures

@@ -62,6 +62,27 @@ PREFIXED = ("final_usage:", "final_usage_rank:")
 HOLDS, NOT_HOLDS, INCONCLUSIVE, NOT_TESTED = "holds", "does not hold", "inconclusive", "not tested"
 #: The metric a claim compares unless it names one.
 DEFAULT_METRIC = "late_success"
+#: Trials whose CPU share (CPU time per CPU held over wall-clock) fell below this are left out of
+#: claims on wall-clock metrics: a loaded CPU, not the method, made them slow.
+LOW_CPU_SHARE = 0.8
+
+
+def cpu_share(record) -> float | None:
+    """The run's CPU time per CPU held over its wall-clock (from its last metrics row), or the mean of
+    its logged per-interval shares; None where the run logs neither."""
+    from raps.sweep.results import _float
+
+    if not record.rows:
+        return None
+    cpu, wall = _float(record.rows[-1].get("cpu_time")), _float(record.rows[-1].get("wall_time"))
+    if cpu is not None and wall:
+        return cpu / wall
+    shares = [v for v in (_float(r.get("cpu_share")) for r in record.rows) if v is not None]
+    return sum(shares) / len(shares) if shares else None
+
+
+def _wall_clock(metric: str) -> bool:
+    return metric.startswith(("wall_time_to_", "final_wall_time"))
 
 
 @dataclass
@@ -260,10 +281,16 @@ def evaluate_claims(
     from raps.sweep.results import LATE_FRACTION, param_text, trial_metrics
 
     fraction = LATE_FRACTION if late_fraction is None else late_fraction
-    trials = [(r.params, trial_metrics(r, fraction)) for r in records if r.status == "done"]
+    done = [r for r in records if r.status == "done"]
+    slow = {r.id for r in done if (share := cpu_share(r)) is not None and share < LOW_CPU_SHARE}
+    metrics = {r.id: trial_metrics(r, fraction) for r in done}
     out = []
     for claim in claims:
         metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
+        wall = _wall_clock(metric) or (
+            isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
+        )
+        trials = [(r.params, metrics[r.id]) for r in done if not (wall and r.id in slow)]
         over, holds = _over(claim, axes), claim.get("holds", "most")
         tolerance = claim.get("tolerance", 0.1)
         groups = [{over: param_text(fields.plain(v))} for v in grid[over]] if over else [{}]
@@ -295,6 +322,8 @@ def evaluate_claims(
         scope = f"{over}s" if over else "comparison"
         test = f"{_describe(claim['left'], metric)} {op} {_describe(claim['right'], metric)}"
         test += (f" (within {tolerance:g})" if op == "~" else "") + f" on {holds} of {len(groups)} {scope}"
+        if wall and slow:
+            test += f" (without {len(slow)} trial(s) below CPU share {LOW_CPU_SHARE:g})"
         result = _result(claim, test, metric, over, holds, groups, counts, details, compared)
         out.append(result(all_left, all_right))
     return out
@@ -323,17 +352,18 @@ def _verdict(claim, test, metric, over, holds, groups, counts, details, compared
         elif counts[HOLDS] + counts[INCONCLUSIVE] + counts[NOT_TESTED] < need:
             verdict = NOT_HOLDS
         else:
-            verdict = NOT_TESTED if counts[INCONCLUSIVE] == 0 else INCONCLUSIVE
+            verdict = INCONCLUSIVE  # the inconclusive or untested groups could still decide it
         statistic = (
             f"{over}s: {counts[HOLDS]} hold, {counts[INCONCLUSIVE]} inconclusive, {counts[NOT_HOLDS]} do not"
             + (f", {counts[NOT_TESTED]} not tested" if counts[NOT_TESTED] else "")
             + f" (needs {need} of {len(groups)})"
         )
         if isinstance(right, dict) and op != "~":
-            tasks = [t for t in left if t in right]
+            # Tasks where neither side ever reached a threshold tell nothing about which is faster.
+            tasks = [t for t in left if t in right and not np.isinf(left[t] + right[t]).all()]
             better, worse = (left, right) if op in (">", ">=") else (right, left)
             strata = [np.asarray(better[t]) for t in tasks] + [np.asarray(worse[t]) for t in tasks]
-            if tasks and not all(np.isinf(s).all() for s in strata):
+            if tasks:
                 iv = stats.interval(strata, stats.improvement(len(tasks)), seed)
                 statistic += f"; overall P({'<' if op[0] == '<' else '>'}) {iv.text()}"
     aggregates = _aggregates(left, right, seed, with_mean=bool(over) or isinstance(right, dict))

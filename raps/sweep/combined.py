@@ -15,6 +15,8 @@ from pathlib import Path
 
 from raps.sweep import results as tables
 from raps.sweep.report import (
+    CLAIM_COLUMNS,
+    CLAIMS_NOTE,
     READING,
     _experiment,
     claim_rows,
@@ -23,6 +25,7 @@ from raps.sweep.report import (
     summary_table,
     write_report_with_figures,
 )
+from raps.sweep.stats import REPS
 
 SUMMARY = "summary.csv"
 
@@ -48,7 +51,9 @@ def _stacked_summary(parts: list[tuple[str, Path]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def write_combined_report(directories: list[Path], out: Path, archive: bool = False) -> Path:
+def write_combined_report(
+    directories: list[Path], out: Path, archive: bool = False, late_fraction: float | None = None
+) -> Path:
     """Reports of several sweeps in `out/<name>/` and their combined REPORT.md and summary.csv in `out`;
     returns the combined REPORT.md. With `archive`, each sweep is archived to `out/<name>/sweep` first
     and reported from there."""
@@ -70,7 +75,7 @@ def write_combined_report(directories: list[Path], out: Path, archive: bool = Fa
             from raps.sweep.archive import archive_sweep
 
             directory = archive_sweep(directory, sub)
-        _, drawn = write_report_with_figures(directory, sub)
+        _, drawn = write_report_with_figures(directory, sub, late_fraction)
         sweep, records = tables.load_records(directory)
         counts = {s: sum(r.status == s for r in records) for s in ("done", "failed")}
         experiment, _ = _experiment(directory, sweep)  # sweep.json does not keep the description
@@ -84,9 +89,9 @@ def write_combined_report(directories: list[Path], out: Path, archive: bool = Fa
                 counts["failed"],
             ]
         )
-        rows, problem = claim_rows(directory, sweep, records)
-        claims += [[name, *row] for row in rows] or [[name, problem, "", "", ""]]
-        summaries += [f"### {name}", "", *summary_table(sweep, records), ""]
+        rows, problem = claim_rows(directory, sweep, records, late_fraction)
+        claims += [[name, *row] for row in rows] or [[name, problem, "", "", "", ""]]
+        summaries += [f"### {name}", "", *summary_table(sweep, records, late_fraction), ""]
         figures += [f"### {name}", ""] + [f"![{name}: {p.stem}]({name}/{p.name})" for p in drawn] + [""]
         commands += [
             f"- {name}: "
@@ -100,7 +105,9 @@ def write_combined_report(directories: list[Path], out: Path, archive: bool = Fa
     lines += reading_section(out)
     lines += ["## Sweeps", "", *md_table(["sweep", "scale", "what", "trials done", "failed"], sweeps_rows)]
     lines += ["", f"Each sweep's full report is in its directory, with its {READING} if it has one.", ""]
-    lines += ["## Claims", "", *md_table(["sweep", "claim", "test", "measured", "holds"], claims), ""]
+    lines += ["## Claims", "", CLAIMS_NOTE.format(reps=REPS), ""]
+    lines += [*md_table(["sweep", *CLAIM_COLUMNS], claims), ""]
+    lines += ["Each claim per task, and each sweep's evaluation protocol: the sweep's own REPORT.md.", ""]
     lines += [f"## Summary ({SUMMARY}: the sweeps' tables stacked)", "", *summaries]
     lines += ["## Figures", "", *figures, "## Commands", "", *commands, ""]
     report = out / "REPORT.md"

@@ -13,9 +13,13 @@ its first point), so that a band never extrapolates a seed past its end."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from raps.sweep import results as tables
+from raps.sweep import stats
 from raps.sweep.results import TrialRecord, param_text
 
 X_LABELS = {"env_steps": "environment steps", "wall_time": "wall-clock (s)", "updates": "gradient updates"}
@@ -60,9 +64,8 @@ def _series(record: TrialRecord, x: str, y: str) -> tuple[list[float], list[floa
 
 
 def band(series: list[tuple[list[float], list[float]]]):
-    """Mean and std over seeds on a common x grid (up to the shortest seed's last x)."""
-    import numpy as np
-
+    """Mean and std over seeds on a common x grid (up to the shortest seed's last x): the usage
+    figures' shares; success curves are drawn with `curve`."""
     series = [(x, y) for x, y in series if x]
     if not series:
         return None
@@ -118,23 +121,102 @@ def _colors(labels: list[str]) -> dict[str, str]:
 def _save(plt, fig, path: Path, title: str) -> Path:
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    # No "Software" entry (it names matplotlib's version): a redrawn figure is byte-identical.
+    fig.savefig(path, dpi=100, metadata={"Software": None})
     plt.close(fig)
     return path
 
 
-def _plot_lines(ax, groups: dict[str, list[TrialRecord]], x: str, y: str, colors: dict) -> bool:
+def _thousands(ax) -> None:
+    """At most five x ticks, thousands as "10k": 50 narrow panels' labels stay apart."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:g}k" if abs(v) >= 1000 else f"{v:g}"))
+
+
+def _curve_legend(axes) -> None:
+    """The first panel's legend, with a key to the dashed stretches where some line has one."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = axes[0].get_legend_handles_labels()
+    if any(line.get_linestyle() == "--" for ax in axes for line in ax.get_lines()):
+        handles.append(Line2D([], [], color="gray", linestyle="--", marker="o", fillstyle="none", ms=4))
+        labels.append("dashed from o: fewer seeds\n(a seed's run ended there)")
+    axes[0].legend(handles, labels, fontsize=7)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """The mean over seeds on a grid, its 95% bootstrap band and the seeds behind each point."""
+
+    grid: np.ndarray
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    seeds: np.ndarray
+    """How many seeds have run that far at each grid point (a seed ends at its last logged x)."""
+
+
+def curve(series: list[tuple[list[float], list[float]]], seed: int) -> Curve | None:
+    """Mean over seeds from the earliest first x to the longest seed's last x (each seed's end on the
+    grid), over the seeds that have run that far (a seed's first value held before its first point),
+    with the pointwise 95% percentile interval of a bootstrap over those seeds (`stats.REPS` resamples,
+    from `seed`): the band stays inside the values' range, where mean +- std need not."""
+    series = [(np.asarray(x, float), np.asarray(y, float)) for x, y in series if len(x)]
+    if not series:
+        return None
+    ends = np.array([x[-1] for x, _ in series])
+    start = min(x[0] for x, _ in series)
+    grid = np.unique(np.concatenate([np.linspace(start, ends.max(), GRID_POINTS), ends]))
+    values = np.stack([np.interp(grid, x, y) for x, y in series])
+    running = ends[:, None] >= grid[None, :]
+    seeds = running.sum(0)
+    mean = np.where(running, values, 0.0).sum(0) / seeds
+    low, high = mean.copy(), mean.copy()
+    for n in np.unique(seeds[seeds > 1]):
+        # Seeds end in order, so the seeds behind a stretch of the grid are known by their count.
+        cols, rows = seeds == n, ends >= grid[seeds == n].max()
+        low[cols], high[cols] = _bands([values[rows][:, cols]], lambda v: v.mean(0), seed + int(n))
+    return Curve(grid, mean, np.minimum(low, mean), np.maximum(high, mean), seeds)
+
+
+def _plot_lines(
+    ax, groups: dict[str, list[TrialRecord]], x: str, y: str, colors: dict, seed_parts: tuple = ()
+) -> bool:
+    """One line per group: solid while all its seeds are behind the mean, dashed after one has ended
+    (an open circle where each ends), and its bootstrap band (`curve`)."""
     drew = False
     for label, members in groups.items():
         series = [s for s in (_series(r, x, y) for r in members) if s[0]]  # pending trials: no rows
-        result = band(series)
+        result = curve(series, stats.seed_of("curve", *seed_parts, label, x, y))
         if result is None:
             continue
-        grid, mean, std = result
-        ax.plot(grid, mean, color=colors[label], label=f"{label} (n={len(series)})")
-        ax.fill_between(grid, mean - std, mean + std, color=colors[label], alpha=0.2)
+        full = result.seeds == len(series)
+        last = int(np.flatnonzero(full).max())
+        ax.plot(result.grid[full], result.mean[full], color=colors[label], label=f"{label} (n={len(series)})")
+        if last + 1 < len(result.grid):
+            ax.plot(result.grid[last:], result.mean[last:], color=colors[label], linestyle="--")
+            drops = np.flatnonzero(np.diff(result.seeds) < 0)
+            ax.plot(result.grid[drops], result.mean[drops], "o", color=colors[label], fillstyle="none", ms=4)
+        ax.fill_between(result.grid, result.low, result.high, color=colors[label], alpha=0.2, linewidth=0)
         drew = True
     return drew
+
+
+def _bands(arrays: list[np.ndarray], statistic, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The 95% percentile interval of a vector `statistic(*arrays)`, elementwise, from rliable's
+    stratified bootstrap on the seeded generator of `raps.sweep.stats`: each column of each array (a
+    task, or a grid point) is resampled over its rows (runs) on its own."""
+    resampler = stats._resampler_class()(*arrays, seed=np.random.default_rng(seed))
+    with np.errstate(invalid="ignore"):
+        bounds = resampler.conf_int(
+            lambda *xs: np.asarray(statistic(*xs), float),
+            reps=stats.REPS,
+            size=stats.CONFIDENCE,
+            method="percentile",
+        )
+    return bounds[0], bounds[1]
 
 
 def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[TrialRecord]]:
@@ -147,7 +229,8 @@ def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[Tri
 def plot_curves(
     sweep: dict, records: list[TrialRecord], out: Path, y: str = "eval_success", stem: str = "curves"
 ) -> list[Path]:
-    """`<stem>_<x>.png` for each x axis: mean +- std over seeds of `y`, one panel per task."""
+    """`<stem>_<x>.png` for each x axis: the mean over seeds of `y` with its 95% bootstrap band, one
+    panel per task, each line drawn to its longest seed (`_plot_lines`)."""
     panel, lines = layout(sweep)
     panels = _panels(records, panel)
     colors = _colors(sorted(_by_line(records, lines)))
@@ -155,17 +238,17 @@ def plot_curves(
     for x, xlabel in X_LABELS.items():
         plt, fig, axes = _figure(len(panels))
         for ax, (name, members) in zip(axes, panels.items()):
-            _plot_lines(ax, _by_line(members, lines), x, y, colors)
+            _plot_lines(ax, _by_line(members, lines), x, y, colors, (sweep["name"], name))
             ax.set_title(name, fontsize=9)
             ax.set_xlabel(xlabel)
+            _thousands(ax)
             ax.grid(alpha=0.3)
         axes[0].set_ylabel(y.replace("_", " "))
         if y.endswith("success"):
             axes[0].set_ylim(-0.05, 1.05)  # shared by every panel
-        axes[0].legend(fontsize=7)
-        paths.append(
-            _save(plt, fig, out / f"{stem}_{x}.png", f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}")
-        )
+        _curve_legend(axes)
+        title = f"{sweep['name']} ({sweep['scale']}): {y} vs {xlabel}, mean over seeds"
+        paths.append(_save(plt, fig, out / f"{stem}_{x}.png", f"{title} (band: 95% bootstrap interval)"))
     return paths
 
 
@@ -238,20 +321,20 @@ def plot_unique(sweep: dict, records: list[TrialRecord], out: Path) -> Path | No
     colors = _colors(sorted(_by_line(with_usage, lines)))
     plt, fig, axes = _figure(len(panels))
     for ax, (name, group) in zip(axes, panels.items()):
-        _plot_lines(ax, _by_line(group, lines), "env_steps", "eval_unique_primitives", colors)
+        _plot_lines(
+            ax, _by_line(group, lines), "env_steps", "eval_unique_primitives", colors, (sweep["name"], name)
+        )
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("unique primitives / episode")
-    axes[0].legend(fontsize=7)
+    _curve_legend(axes)
     return _save(
         plt, fig, out / "unique_primitives.png", f"{sweep['name']}: unique primitives per eval episode"
     )
 
 
 def plot_final_bars(sweep: dict, records: list[TrialRecord], out: Path) -> Path:
-    import numpy as np
-
     panel, lines = layout(sweep)
     done = [r for r in records if r.status == "done"]
     tasks = list(_panels(done, panel)) or ["all"]
@@ -282,4 +365,196 @@ def plot_final_bars(sweep: dict, records: list[TrialRecord], out: Path) -> Path:
     ax.legend(fontsize=7)
     return _save(
         plt, fig, out / "final_success.png", f"{sweep['name']} ({sweep['scale']}): final success per task"
+    )
+
+
+#: The per-trial scores of the aggregate figures (`raps.sweep.results.trial_metrics`), the first the main.
+SCORES = ("late_success", "final_success")
+#: Thresholds of the performance profiles.
+TAUS = np.linspace(0.0, 1.0, 101)
+#: Up to this many arms every pair is compared; beyond it each arm against the first.
+ALL_PAIRS = 4
+
+
+def arm_scores(
+    sweep: dict, records: list[TrialRecord], metric: str, late_fraction: float | None = None
+) -> dict[str, dict[str, np.ndarray]]:
+    """Each arm's (line's) finished runs' `metric` per task, arms in the sweep's order."""
+    panel, lines = layout(sweep)
+    fraction = tables.LATE_FRACTION if late_fraction is None else late_fraction
+    out: dict[str, dict[str, list[float]]] = {}
+    for r in records:
+        value = tables.trial_metrics(r, fraction).get(metric) if r.status == "done" else None
+        if value is not None and math.isfinite(value):
+            task = param_text(r.params.get(panel)) if panel else "all"
+            out.setdefault(line_label(r.params, lines), {}).setdefault(task, []).append(value)
+    return {arm: {t: np.asarray(v) for t, v in tasks.items()} for arm, tasks in out.items()}
+
+
+def _by_size(strata: list[np.ndarray]) -> list[np.ndarray]:
+    """Tasks with as many runs side by side, one (runs x tasks) array per run count: `_bands` resamples
+    each column within itself, as a list of one array per task would, in one draw per resample."""
+    sizes = sorted({len(s) for s in strata})
+    return [np.stack([s for s in strata if len(s) == n], axis=1) for n in sizes]
+
+
+def aggregate(strata: list[np.ndarray], statistic, seed: int) -> stats.Interval:
+    """`statistic` (`stats.mean`, `stats.iqm`: over all runs) of one arm's tasks with its 95%
+    stratified-bootstrap interval (`stats.interval`'s, drawn as `_bands` draws)."""
+    point = statistic(*strata)
+    if all(len(s) == 1 for s in strata):
+        return stats.Interval(point, point, point)
+    low, high = _bands(_by_size(strata), lambda *xs: [statistic(*xs)], seed)
+    return stats.Interval(point, min(float(low[0]), point), max(float(high[0]), point))
+
+
+def profile(strata: list[np.ndarray], seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The performance profile (rliable's score distribution): the fraction of all runs with a score
+    above each of `TAUS`, and its pointwise 95% stratified-bootstrap band."""
+
+    def fractions(*xs: np.ndarray) -> np.ndarray:
+        return np.mean(np.concatenate([np.ravel(x) for x in xs])[:, None] > TAUS[None, :], axis=0)
+
+    point = fractions(*strata)
+    if all(len(s) == 1 for s in strata):
+        return point, point, point
+    low, high = _bands(_by_size(strata), fractions, seed)
+    return point, np.minimum(low, point), np.maximum(high, point)
+
+
+def improvement(left: dict[str, np.ndarray], right: dict[str, np.ndarray], seed: int):
+    """P(left > right) over the tasks both arms ran (`stats.improvement`), with its interval, and how
+    many tasks that is; None without a common task."""
+    tasks = [t for t in left if t in right]
+    if not tasks:
+        return None
+    strata = [left[t] for t in tasks] + [right[t] for t in tasks]
+    return stats.interval(strata, stats.improvement(len(tasks)), seed), len(tasks)
+
+
+def _pairs(arms: list[str]) -> list[tuple[str, str]]:
+    if len(arms) <= ALL_PAIRS:
+        return [(a, b) for i, a in enumerate(arms) for b in arms[i + 1 :]]
+    return [(arms[0], b) for b in arms[1:]]
+
+
+def _score_text(metric: str, late_fraction: float | None) -> str:
+    if metric == "late_success":
+        fraction = tables.LATE_FRACTION if late_fraction is None else late_fraction
+        return f"late success (mean eval success, last {fraction:.0%} of the budget)"
+    return metric.replace("_", " ")
+
+
+def _interval_rows(ax, rows: list[tuple[str, stats.Interval, str]]) -> None:
+    """Horizontal interval bars, the first row on top, each with its point and its numbers."""
+    for i, (_, iv, color) in enumerate(rows):
+        ax.barh(i, max(iv.high - iv.low, 0.004), left=iv.low, height=0.6, color=color, alpha=0.45)
+        ax.plot([iv.point, iv.point], [i - 0.3, i + 0.3], color="black", linewidth=1.5)
+        ax.text(1.03, i, iv.text(), va="center", fontsize=7, transform=ax.get_yaxis_transform())
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels([label for label, _, _ in rows], fontsize=8)
+    ax.set_ylim(len(rows) - 0.5, -0.5)
+    ax.set_xlim(-0.02, 1.02)
+    ax.grid(axis="x", alpha=0.3)
+
+
+def _several_tasks(scores: dict[str, dict[str, np.ndarray]]) -> bool:
+    return len({t for tasks in scores.values() for t in tasks}) > 1
+
+
+def plot_aggregates(
+    sweep: dict, records: list[TrialRecord], out: Path, late_fraction: float | None = None
+) -> list[Path]:
+    """For a sweep with several tasks: `aggregate.png` (IQM and mean over all tasks x seeds per arm),
+    `profile.png` (performance profiles) and, with two arms or more, `improvement.png` (probability of
+    improvement between arms), of each of `SCORES`, with 95% stratified-bootstrap intervals (seeded: a
+    redrawn figure is byte-identical)."""
+    scores = {m: arm_scores(sweep, records, m, late_fraction) for m in SCORES}
+    if not _several_tasks(scores[SCORES[0]]):
+        return []
+    arms = list(scores[SCORES[0]])
+    colors = _colors(sorted(_by_line(records, layout(sweep)[1])))
+    name = f"{sweep['name']} ({sweep['scale']})"
+    caption = f"95% stratified-bootstrap intervals ({stats.REPS} resamples of each task's seeds)"
+    paths = [
+        _plot_aggregate(sweep, scores, arms, colors, out, late_fraction, f"{name}: aggregate, {caption}")
+    ]
+    paths.append(_plot_profiles(sweep, scores, arms, colors, out, late_fraction, f"{name}: {caption}"))
+    if len(arms) > 1:
+        paths.append(_plot_improvement(sweep, scores, arms, colors, out, late_fraction, f"{name}: {caption}"))
+    return paths
+
+
+def _runs_text(tasks: dict[str, np.ndarray]) -> str:
+    return f"{sum(len(v) for v in tasks.values())} runs, {len(tasks)} tasks"
+
+
+def _plot_aggregate(sweep, scores, arms, colors, out, late_fraction, title) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(
+        len(SCORES), 2, figsize=(11.0, 0.8 + 0.55 * len(arms) * len(SCORES) + 0.6), squeeze=False
+    )
+    for row, metric in enumerate(SCORES):
+        for col, (stat_name, statistic) in enumerate((("IQM", stats.iqm), ("mean", stats.mean))):
+            rows = []
+            for arm in arms:
+                tasks = scores[metric].get(arm)
+                if not tasks:
+                    continue
+                iv = aggregate(
+                    list(tasks.values()), statistic, stats.seed_of(sweep["name"], metric, stat_name, arm)
+                )
+                rows.append((f"{arm}\n({_runs_text(tasks)})", iv, colors[arm]))
+            ax = axes[row, col]
+            _interval_rows(ax, rows)
+            ax.set_title(f"{stat_name} of {_score_text(metric, late_fraction)}", fontsize=8)
+            if col:
+                ax.set_yticklabels([])
+    return _save(plt, fig, out / "aggregate.png", title)
+
+
+def _plot_profiles(sweep, scores, arms, colors, out, late_fraction, title) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(SCORES), figsize=(5.0 * len(SCORES), 3.8), squeeze=False, sharey=True)
+    for ax, metric in zip(axes[0], SCORES):
+        for arm in arms:
+            tasks = scores[metric].get(arm)
+            if not tasks:
+                continue
+            point, low, high = profile(
+                list(tasks.values()), stats.seed_of(sweep["name"], metric, "profile", arm)
+            )
+            ax.step(TAUS, point, where="post", color=colors[arm], label=f"{arm} ({_runs_text(tasks)})")
+            ax.fill_between(TAUS, low, high, step="post", color=colors[arm], alpha=0.2, linewidth=0)
+        ax.set_xlabel(f"tau: {_score_text(metric, late_fraction)}", fontsize=8)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("fraction of runs with score > tau")
+    return _save(plt, fig, out / "profile.png", f"{title}\nperformance profiles: runs of every task")
+
+
+def _plot_improvement(sweep, scores, arms, colors, out, late_fraction, title) -> Path:
+    plt = _plt()
+    pairs = _pairs(arms)
+    fig, axes = plt.subplots(
+        1, len(SCORES), figsize=(5.5 * len(SCORES), 1.4 + 0.5 * len(pairs)), squeeze=False, sharey=True
+    )
+    for ax, metric in zip(axes[0], SCORES):
+        rows = []
+        for left, right in pairs:
+            found = improvement(
+                scores[metric].get(left, {}),
+                scores[metric].get(right, {}),
+                stats.seed_of(sweep["name"], metric, "improvement", left, right),
+            )
+            if found is not None:
+                iv, n = found
+                rows.append((f"P({left} > {right})\n({n} tasks)", iv, colors[left]))
+        _interval_rows(ax, rows)
+        ax.axvline(0.5, color="gray", linestyle="--", linewidth=1)
+        ax.set_xlabel(f"probability of improvement, {_score_text(metric, late_fraction)}", fontsize=8)
+    return _save(
+        plt, fig, out / "improvement.png", f"{title}\nP(X > Y): ties count half, averaged over tasks"
     )

@@ -10,7 +10,7 @@ import shutil
 from pathlib import Path
 
 from raps.sweep import results as tables
-from raps.sweep.figures import plot_curves, plot_final_bars, plot_unique, plot_usage
+from raps.sweep.figures import plot_aggregates, plot_curves, plot_final_bars, plot_unique, plot_usage
 from raps.sweep.results import TrialRecord
 
 
@@ -41,15 +41,18 @@ def _pm(row: dict, name: str) -> str:
     return f"{float(mean):.2f}" + (f" +- {float(std):.2f}" if std != "" else "")
 
 
-def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
-    """The summary as a markdown table: one row per cell, seeds done, failures, final and best success,
-    final eval return, env steps to 0.5 and 0.9 (mean, and how many seeds reached it)."""
-    columns, rows = tables.summary_rows(sweep, records)
+def summary_table(sweep: dict, records: list[TrialRecord], late_fraction: float | None = None) -> list[str]:
+    """The summary as a markdown table: one row per cell, seeds done, failures, late success (the
+    claims' default), held, final and best success, final eval return, env steps to 0.5 and 0.9 (mean
+    over the seeds that reached it, and how many did)."""
+    columns, rows = tables.summary_rows(sweep, records, late_fraction)
     cell_axes = columns[: columns.index("trials")]
     head = [
         *cell_axes,
         "seeds done",
         "failures",
+        "late success",
+        "held",
         "final success",
         "best success",
         "final return",
@@ -69,6 +72,8 @@ def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
                 *(r[a] for a in cell_axes),
                 f"{r['finished']}/{r['trials']}",
                 r["failures"],
+                _pm(r, "late_success"),
+                _pm(r, "held"),
                 _pm(r, "final_success"),
                 _pm(r, "best_success"),
                 _pm(r, "final_return"),
@@ -78,8 +83,19 @@ def summary_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
     return md_table(head, body)
 
 
-def _summary_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
-    return ["## Summary (summary.csv)", "", *summary_table(sweep, records), ""]
+def _summary_section(sweep: dict, records: list[TrialRecord], late_fraction: float) -> list[str]:
+    return [
+        "## Summary (summary.csv)",
+        "",
+        f"Mean +- std over the seeds. Late success: the mean evaluation success over the last "
+        f"{late_fraction:.0%} of each run's budget (`raps report --late-fraction`); held: the share of those "
+        "evaluations at or above 0.5. Env steps to a threshold: where the running mean of 3 evaluations "
+        "after the first gradient update first reaches it (dated at the window's middle evaluation); "
+        "evaluations of the untrained policy never count.",
+        "",
+        *summary_table(sweep, records, late_fraction),
+        "",
+    ]
 
 
 def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
@@ -167,8 +183,10 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     return out
 
 
-def claim_rows(directory: Path, sweep: dict, records: list[TrialRecord]) -> tuple[list[list[str]], str]:
-    """The experiment file's claims as table rows (claim, test, measured, holds), or no rows and why."""
+def claim_results(
+    directory: Path, sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
+):
+    """The experiment file's claims evaluated (raps.sweep.claims.ClaimResult), or none and why."""
     from raps.sweep.claims import evaluate_claims
 
     exp, problem = _experiment(directory, sweep)
@@ -176,21 +194,50 @@ def claim_rows(directory: Path, sweep: dict, records: list[TrialRecord]) -> tupl
         return [], problem
     if not exp.claims:
         return [], "The experiment file lists no claims."
-    results = evaluate_claims(exp.claims, exp.axes, exp.grid, records)
-    return [[r.claim, f"`{r.test}`", r.measured, r.holds] for r in results], ""
+    return evaluate_claims(exp.claims, exp.axes, exp.grid, records, late_fraction), ""
 
 
-def _claims_section(directory: Path, sweep: dict, records: list[TrialRecord]) -> list[str]:
-    rows, problem = claim_rows(directory, sweep, records)
+CLAIM_COLUMNS = ["claim", "test", "statistic [95% interval]", "runs", "verdict"]
+
+
+def claim_rows(
+    directory: Path, sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
+) -> tuple[list[list[str]], str]:
+    """The experiment file's claims as table rows (CLAIM_COLUMNS), or no rows and why."""
+    results, problem = claim_results(directory, sweep, records, late_fraction)
+    return [[r.claim, f"`{r.test}`", r.statistic, r.runs, f"**{r.holds}**"] for r in results], problem
+
+
+CLAIMS_NOTE = (
+    "Each verdict rests on a statistic with its 95% stratified-bootstrap interval (rliable; {reps} "
+    "resamples, seeded, so a regenerated report is identical): side against side, the probability of "
+    "improvement P(left op right) (ties count half) against 0.5; side against a number, the side's mean. "
+    "**holds**: the interval lies on the claim's side; **does not hold**: on the other side (for a strict "
+    "claim, a certain tie counts there); **inconclusive**: the interval allows either. Per task, the claim "
+    "holds on enough tasks, cannot, or is inconclusive in between; the aggregates are over all its cells "
+    "(tasks x seeds). A claim without a `metric` compares late_success."
+)
+
+
+def _claims_section(
+    directory: Path, sweep: dict, records: list[TrialRecord], late_fraction: float
+) -> list[str]:
+    from raps.sweep.stats import REPS
+
+    results, problem = claim_results(directory, sweep, records, late_fraction)
     out = ["## Claims", ""]
-    if not rows:
+    if not results:
         return out + [problem, ""]
-    return out + [
-        f"At the `{sweep['scale']}` scale:",
+    rows = [[r.claim, f"`{r.test}`", r.statistic, r.runs, f"**{r.holds}**"] for r in results]
+    out += [
+        f"At the `{sweep['scale']}` scale. " + CLAIMS_NOTE.format(reps=REPS),
         "",
-        *md_table(["claim", "test", "measured", "holds"], rows),
-        "",
+        *md_table(CLAIM_COLUMNS, rows),
     ]
+    out += ["", "<details><summary>Each claim per task: statistic, interval, runs, verdict</summary>", ""]
+    for r in results:
+        out += [f"- {r.claim}"] + [f"  - {d}" for d in r.details]
+    return out + ["", "</details>", ""]
 
 
 def _failures_section(records: list[TrialRecord]) -> list[str]:
@@ -261,17 +308,80 @@ def _claims_use_return(directory: Path, sweep: dict) -> bool:
     return any(str(m).endswith("_return") for m in metrics)
 
 
-def write_report(directory: Path, out: Path | None = None) -> Path:
+def _protocol(config: dict) -> str:
+    config = config.get("config", config)
+    if config.get("max_cpu_minutes") is not None:
+        budget = f"{config['max_cpu_minutes']:g} CPU minutes"
+    elif config.get("max_minutes") is not None:
+        budget = f"{config['max_minutes']:g} wall-clock minutes"
+    else:
+        budget = f"{config.get('total_steps', '?')} env steps"
+    if config.get("eval_count"):
+        cadence = f"{config['eval_count']} evaluations evenly over the budget"
+    else:
+        cadence = f"an evaluation every {config.get('eval_every', '?')} env steps"
+    starts = config.get("eval_starts", "reset")
+    starts = "seeded hand offsets (the same for every arm)" if starts == "offsets" else "the task's reset"
+    return f"{budget}; {cadence} of {config.get('eval_episodes', '?')} episodes from {starts}"
+
+
+def protocol_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    """How each arm was trained and evaluated (its budget, evaluation cadence, episodes and starts),
+    and the trials whose CPU share fell below `LOW_CPU_SHARE` (left out of wall-clock claims)."""
+    from raps.sweep.claims import LOW_CPU_SHARE, cpu_share
+    from raps.sweep.figures import layout, line_label
+
+    _, lines = layout(sweep)
+    arms: dict[str, set[str]] = {}
+    for r in records:
+        if r.status == "done" and r.config:
+            arms.setdefault(line_label(r.params, lines), set()).add(_protocol(r.config))
+    out = ["## Evaluation protocol", ""]
+    for arm, protocols in arms.items():
+        out += [f"- {arm}: {p}" for p in sorted(protocols)]
+    if len({p for ps in arms.values() for p in ps}) > 1:
+        out += [
+            "",
+            "The arms differ in budget or evaluation cadence: final and late success compare different "
+            "amounts of experience, and time to a threshold is dated within one evaluation period of the "
+            "arm's own cadence.",
+        ]
+    done = [r for r in records if r.status == "done"]
+    shares = {r.id: cpu_share(r) for r in done}
+    unknown = [t for t, v in shares.items() if v is None]
+    low = sorted((v, t) for t, v in shares.items() if v is not None and v < LOW_CPU_SHARE)
+    out.append("")
+    if len(unknown) == len(done):
+        out.append(
+            "CPU share (CPU time per CPU held over wall-clock) is not recorded for these runs (they "
+            "predate it): wall-clock comparisons cannot tell a loaded CPU from a slow arm."
+        )
+    else:
+        out.append(
+            f"CPU share (CPU time per CPU held over wall-clock): {len(low)} of {len(done) - len(unknown)} "
+            f"trials ran below {LOW_CPU_SHARE:g}"
+            + (": " + ", ".join(f"{t} ({v:.2f})" for v, t in low) if low else "")
+            + (", left out of wall-clock claims (kept in the others)." if low else ".")
+            + (f" Not recorded for {len(unknown)}." if unknown else "")
+        )
+    return out + [""]
+
+
+def write_report(directory: Path, out: Path | None = None, late_fraction: float | None = None) -> Path:
     """Figures, REPORT.md and a copy of summary.csv for a sweep directory, in `out` (results.csv /
-    summary.csv are refreshed first)."""
-    return write_report_with_figures(directory, out)[0]
+    summary.csv are refreshed first). `late_fraction`: the share of each run's budget whose evaluations
+    make late_success and held (default `raps.sweep.results.LATE_FRACTION`)."""
+    return write_report_with_figures(directory, out, late_fraction)[0]
 
 
-def write_report_with_figures(directory: Path, out: Path | None = None) -> tuple[Path, list[Path]]:
+def write_report_with_figures(
+    directory: Path, out: Path | None = None, late_fraction: float | None = None
+) -> tuple[Path, list[Path]]:
     """`write_report`, also returning the figures it drew (in the report's order)."""
     directory = Path(directory)
+    late_fraction = tables.check_late_fraction(late_fraction)
     if (directory / "runs").is_dir():
-        tables.write_results(directory)
+        tables.write_results(directory, late_fraction)
     sweep, records = tables.load_records(directory)
     out = Path(out) if out is not None else directory / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -283,12 +393,14 @@ def write_report_with_figures(directory: Path, out: Path | None = None) -> tuple
     usage = plot_usage(sweep, records, out)
     unique = plot_unique(sweep, records, out)
     figures += usage + ([unique] if unique else []) + [plot_final_bars(sweep, records, out)]
+    figures += plot_aggregates(sweep, records, out, late_fraction)  # several tasks only
     lines = [f"# Sweep {sweep['name']} ({sweep['scale']} scale)", ""]
     lines += reading_section(out)
     lines += (
         _failures_section(records)
-        + _summary_section(sweep, records)
-        + _claims_section(directory, sweep, records)
+        + _summary_section(sweep, records, late_fraction)
+        + protocol_section(sweep, records)
+        + _claims_section(directory, sweep, records, late_fraction)
     )
     lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     if not usage:

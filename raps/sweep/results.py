@@ -134,6 +134,8 @@ LATE_FRACTION = 0.2
 #: Evaluations in the running mean that time/steps/updates to a threshold are read from.
 WINDOW = 3
 HELD_AT = 0.5
+#: summary.csv's late-window columns (mean and std over the replicates), before final and best success.
+SUMMARY_LATE = ("late_success", "held", "late_return", "untrained_success")
 
 
 def budget(record: TrialRecord) -> tuple[str, float | None]:
@@ -281,14 +283,17 @@ def cell_key(params: dict, cell_axes: list[str]) -> tuple:
     return tuple(param_text(params.get(a)) for a in cell_axes)
 
 
-def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], list[dict]]:
+def summary_rows(
+    sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
+) -> tuple[list[str], list[dict]]:
     cell_axes = [a for a in sweep["axes"] if a not in sweep.get("replicates", ["seed"])]
     cells: dict[tuple, list[TrialRecord]] = {}
     for record in records:
         cells.setdefault(cell_key(record.params, cell_axes), []).append(record)
     eval_names = sorted({n for r in records for n in r.evaluations})
-    columns = [*cell_axes, "trials", "finished", "failures", "final_success_mean", "final_success_std"]
-    columns += ["best_success_mean", "best_success_std"]
+    columns = [*cell_axes, "trials", "finished", "failures"]
+    columns += [f"{name}_{s}" for name in SUMMARY_LATE for s in ("mean", "std")]
+    columns += ["final_success_mean", "final_success_std", "best_success_mean", "best_success_std"]
     # The return is the measure where success is all-or-nothing over several subtasks (Kitchen
     # multi-task: return out of 4) or the reward is dense.
     columns += ["final_return_mean", "final_return_std", "best_return_mean", "best_return_std"]
@@ -302,12 +307,12 @@ def summary_rows(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], li
     out = []
     for key, members in cells.items():
         finished = [r for r in members if r.status == "done"]
-        metrics = [trial_metrics(r) for r in finished]
+        metrics = [trial_metrics(r, check_late_fraction(late_fraction)) for r in finished]
         row = dict(zip(cell_axes, key))
         # Pending and unfinished trials of a sweep in progress are not failures.
         row["trials"], row["failures"] = len(members), sum(r.status == "failed" for r in members)
         row["finished"] = len(finished)
-        for name in ("final_success", "best_success", "final_return", "best_return"):
+        for name in (*SUMMARY_LATE, "final_success", "best_success", "final_return", "best_return"):
             _put(row, name, [m[name] for m in metrics if name in m])
         for thr in THRESHOLDS:
             reached = [m for m in metrics if math.isfinite(m.get(f"env_steps_to_{thr}", math.inf))]
@@ -346,10 +351,19 @@ def _write(path: Path, columns: list[str], rows: list[dict]) -> None:
     tmp.replace(path)
 
 
-def write_results(directory: Path) -> tuple[Path, Path]:
+def check_late_fraction(value: float | None) -> float:
+    """The late window's share of the budget: LATE_FRACTION for None, else a number in (0, 1]."""
+    if value is None:
+        return LATE_FRACTION
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+        raise ValueError(f"late fraction must be a number in (0, 1] (a share of the budget), got {value!r}")
+    return float(value)
+
+
+def write_results(directory: Path, late_fraction: float | None = None) -> tuple[Path, Path]:
     """(Re)write results.csv and summary.csv of a sweep directory from its run directories."""
     directory = Path(directory)
     sweep, records = load_records(directory)
     _write(directory / "results.csv", *results_rows(sweep, records))
-    _write(directory / "summary.csv", *summary_rows(sweep, records))
+    _write(directory / "summary.csv", *summary_rows(sweep, records, late_fraction))
     return directory / "results.csv", directory / "summary.csv"

@@ -1,0 +1,160 @@
+"""Verdicts with uncertainty (raps.sweep.stats, raps.sweep.claims) on synthetic trials with known
+answers, and per-trial late-window statistics (raps.sweep.results)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+
+from raps.sweep import stats  # noqa: E402
+from raps.sweep.claims import evaluate_claims  # noqa: E402
+from raps.sweep.results import TrialRecord, trial_metrics  # noqa: E402
+
+TASKS = ("t1", "t2", "t3")
+SEEDS = (0, 1, 2)
+GRID = {"task": list(TASKS), "control": ["primitives", "raw"], "seed": list(SEEDS)}
+BEAT = {"claim": "c", "left": {"control": "primitives"}, "op": ">", "right": {"control": "raw"}}
+
+
+def _curve(successes, every=1000, budget=None) -> TrialRecord:
+    """A trial evaluated every `every` env steps (the first evaluation before any update)."""
+    rows = []
+    for i, s in enumerate(successes):
+        step = every * (i + 1)
+        rows.append(
+            {"env_steps": str(step), "wall_time": str(step / 100), "updates": str(max(0, step - every))}
+        )
+        rows[-1]["eval_success"] = str(s)
+    config = {"config": {"total_steps": budget or every * len(successes), "max_minutes": None}}
+    return TrialRecord("t", {}, "done", rows=rows, config=config)
+
+
+def _records(success_of) -> list[TrialRecord]:
+    """Trials of every task x control x seed whose evaluation curve is `success_of(task, control, seed)`."""
+    out = []
+    for task in TASKS:
+        for control in ("primitives", "raw"):
+            for seed in SEEDS:
+                record = _curve(success_of(task, control, seed))
+                record.id, record.params = (
+                    f"{task}-{control}-{seed}",
+                    {"task": task, "control": control, "seed": seed},
+                )
+                out.append(record)
+    return out
+
+
+def test_one_last_lucky_evaluation_on_one_seed_is_not_a_win():
+    # Primitives succeed only at their very last evaluation, on seed 0 of one task; raw is at 0.
+    def curve(task, control, seed):
+        lucky = control == "primitives" and task == "t1" and seed == 0
+        return [0.0] * 9 + [1.0 if lucky else 0.0]
+
+    records = _records(curve)
+    for metric in ("late_success", "final_success"):
+        (result,) = evaluate_claims([{**BEAT, "metric": metric}], list(GRID), GRID, records)
+        assert result.holds != "holds", result
+    (on_t1,) = evaluate_claims(
+        [
+            {
+                **BEAT,
+                "over": None,
+                "left": {"control": "primitives", "task": "t1"},
+                "right": {"control": "raw", "task": "t1"},
+            }
+        ],
+        list(GRID),
+        GRID,
+        records,
+    )
+    assert on_t1.holds == "inconclusive"
+
+
+def test_certain_success_against_certain_failure_holds_with_an_interval_that_excludes_a_tie():
+    records = _records(lambda task, control, seed: [1.0 if control == "primitives" else 0.0] * 10)
+    (result,) = evaluate_claims([BEAT], list(GRID), GRID, records)
+    assert result.holds == "holds" and "tasks: 3 hold" in result.statistic
+    assert "overall P(>) 1.00 [1.00, 1.00]" in result.statistic
+    assert all(d.endswith("holds") for d in result.details)
+    # The mean difference's interval excludes 0.
+    left = [np.ones(3)] * 3
+    diff = stats.interval(left + [np.zeros(3)] * 3, stats.difference(3), seed=0)
+    assert diff.low > 0 and diff.point == 1.0
+
+
+def test_equal_arms_are_inconclusive():
+    rng = np.random.default_rng(7)
+    curves = {(t, s): list(rng.choice([0.0, 1.0], size=10)) for t in TASKS for s in SEEDS}
+    # The same curves for both arms, seeds shuffled between them.
+    records = _records(lambda task, control, seed: curves[task, seed if control == "raw" else (seed + 1) % 3])
+    (result,) = evaluate_claims([BEAT], list(GRID), GRID, records)
+    assert result.holds == "inconclusive", result
+    # Both arms at 0 everywhere: not a win (a certain tie excludes a strict improvement), and no loss.
+    zeros = _records(lambda task, control, seed: [0.0] * 10)
+    (result,) = evaluate_claims([BEAT], list(GRID), GRID, zeros)
+    assert result.holds == "does not hold"
+    (at_least,) = evaluate_claims([{**BEAT, "op": ">="}], list(GRID), GRID, zeros)
+    assert at_least.holds == "holds"
+
+
+def test_steps_to_threshold_do_not_depend_on_the_evaluation_cadence():
+    # One success curve (a step from 0 to 1 at 12,300 env steps), evaluated every 500 and every 5,000.
+    def success(step):
+        return 1.0 if step >= 12_300 else 0.0
+
+    fast = _curve([success(500 * (i + 1)) for i in range(60)], every=500)
+    slow = _curve([success(5000 * (i + 1)) for i in range(6)], every=5000)
+    a, b = trial_metrics(fast)["env_steps_to_0.5"], trial_metrics(slow)["env_steps_to_0.5"]
+    assert 12_300 <= a <= 12_300 + 500 and 12_300 <= b <= 12_300 + 5000
+    assert abs(a - b) <= 5000  # within one evaluation period of the slower cadence
+
+
+def test_the_untrained_policy_never_reaches_a_threshold():
+    # Success at the first evaluations, all before the first gradient update, then failure.
+    record = _curve([1.0] * 3 + [0.0] * 7)
+    for row in record.rows[:3]:
+        row["updates"] = "0"
+    m = trial_metrics(record)
+    assert m["env_steps_to_0.5"] == math.inf and m["untrained_success"] == 1.0
+
+
+def test_late_success_and_held_use_the_last_fifth_of_the_budget():
+    record = _curve([0.0] * 8 + [1.0, 0.0], every=1000)  # budget 10,000 steps: evaluations at 8k-10k
+    m = trial_metrics(record)
+    assert m["late_evaluations"] == 3 and m["late_success"] == pytest.approx(1 / 3)
+    assert m["held"] == pytest.approx(1 / 3) and m["final_success"] == 0.0
+    assert trial_metrics(record, late_fraction=0.5)["late_evaluations"] == 6
+    # A wall-clock budget: the window is the last fifth of its seconds.
+    record.config = {"config": {"max_minutes": 1.0, "total_steps": 10**7}}  # 60 s; rows at 10..100 s
+    assert trial_metrics(record)["late_evaluations"] == 6  # from 48 s of the budget on: 50..100 s
+
+
+def test_bootstrap_intervals_are_seeded_and_the_statistics_are_rliables():
+    from rliable import metrics
+
+    rng = np.random.default_rng(0)
+    strata = [rng.random(3) for _ in range(4)]
+    a, b = (stats.interval(strata, stats.improvement(2), seed=5) for _ in range(2))
+    assert a == b and a.low <= a.point <= a.high
+    assert stats.interval(strata, stats.improvement(2), seed=6) != a or a.low == a.high
+    x, y = rng.integers(0, 3, (5, 1)).astype(float), rng.integers(0, 3, (4, 1)).astype(float)
+    assert stats.improvement(1)(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))
+    z = rng.random(17)
+    assert stats.iqm(z) == pytest.approx(metrics.aggregate_iqm(z.reshape(-1, 1)))
+    # NumPy's global generator is left alone.
+    state = np.random.get_state()[1].copy()
+    stats.interval(strata, stats.mean, seed=1)
+    assert (np.random.get_state()[1] == state).all()
+
+
+def test_late_fraction_is_checked():
+    from raps.sweep.results import check_late_fraction
+
+    assert check_late_fraction(None) == 0.2
+    for bad in (0, -0.1, 1.5, "x", True):
+        with pytest.raises(ValueError, match="late fraction must be a number in"):
+            check_late_fraction(bad)
