@@ -13,22 +13,23 @@ grid:
   dummy: [3dof, none]
 max_failures: 1
 claims:
-  - claim: Removing the dummy primitive hurts final success (Fig. 14)
+  - claim: Removing the dummy primitive hurts late success (Fig. 14)
     left: {dummy: 3dof}
     op: ">"
     right: {dummy: none}
 scales:
   cpu:
     # The learner and evaluation of kitchen-single's primitive runs (the Kitchen pilot's choice: SAC from
-    # state with self-imitation, beyond the paper), 15 minutes a run, two at a time, on the subtasks
+    # state with self-imitation, beyond the paper), 15 CPU minutes a run, two at a time, on the subtasks
     # whose primitive runs learned at seed 0 (the Kitchen pilot's self-imitation runs: final eval success
     # >= 0.5 and at least two evaluations >= 0.5, since one success is not a solved task; light-switch
     # succeeded at its last evaluation only): an ablation of a task no arm solves shows nothing.
     # `--reuse` kitchen-single's sweep takes the 3-DOF dummy cells from it, so 9 runs are new (~70 min).
     grid:
       task: [kitchen-slide-cabinet, kitchen-microwave, kitchen-kettle]
-    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
-           video: false, eval_every: 1000, log_every: 500, eval_episodes: 5, checkpoint_every: 5000}
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 15,
+           video: false, eval_count: 15, eval_starts: offsets, log_every: 500, eval_episodes: 5,
+           checkpoint_every: 5000}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels, the Kitchen budget of the original code (300k primitive steps).

@@ -13,7 +13,7 @@ grid:
   seed: [0]
 max_failures: 1
 claims:
-  - claim: RL does not solve Kitchen with joint-velocity control (final eval success < 0.5; appendix C.1)
+  - claim: RL does not solve Kitchen with joint-velocity control (late eval success < 0.5; appendix C.1)
     left: {control: joint_velocity}
     op: "<"
     right: 0.5
@@ -21,9 +21,10 @@ claims:
 scales:
   cpu:
     # As kitchen-single's raw runs: the Kitchen pilot's learner (SAC from state with self-imitation,
-    # beyond the paper), 15 minutes a run, two at a time (2 runs: ~16 min).
-    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
-           video: false, eval_episodes: 5, eval_every: 5000, log_every: 2800, checkpoint_every: 5000}
+    # beyond the paper), 15 CPU minutes a run, evaluated as they are, two at a time (2 runs: ~16 min).
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 15,
+           video: false, eval_count: 15, eval_starts: offsets, eval_episodes: 5, log_every: 2800,
+           checkpoint_every: 5000}
     resources: {cpus: 1}
   full:
     # From 64x64 pixels, Dreamer with the raw budget of the original code (250 x 7 x 1,405 steps).

@@ -13,8 +13,8 @@ grid:
   control: [primitives, raw]
 max_failures: 1
 claims:
-  - claim: Primitives collect more subtasks than raw actions (final eval return, Fig. 4)
-    metric: final_return
+  - claim: Primitives collect more subtasks than raw actions (late eval return, Fig. 4)
+    metric: late_return
     left: {control: primitives}
     op: ">"
     right: {control: raw}
@@ -22,17 +22,18 @@ claims:
 scales:
   cpu:
     # The Kitchen pilot's learner (SAC from state with self-imitation, beyond the paper), two seeds,
-    # 20 minutes a run for either action space (an episode is 15 primitives, three single tasks' worth),
-    # two at a time (8 runs: ~80 min).
+    # 20 CPU minutes a run for either action space (an episode is 15 primitives, three single tasks'
+    # worth), two at a time (8 runs: ~80 min); 20 evaluations, one per CPU minute, of 5 episodes from
+    # seeded hand offsets.
     grid:
       seed: [0, 1]
-    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 20,
-           video: false, eval_episodes: 5, checkpoint_every: 4500}
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 20,
+           video: false, eval_count: 20, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 4500}
     when:
       - if: {control: primitives}
-        set: {eval_every: 1500, log_every: 750}
+        set: {log_every: 750}
       - if: {control: raw}
-        set: {eval_every: 5600, log_every: 2800}
+        set: {log_every: 2800}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels; the original code's budgets: 1000 epochs x 13 x 90 = 1.17M primitive

@@ -23,24 +23,25 @@ variants:
   dreamer: {algo: dreamer}
 max_failures: 1
 claims:
-  - claim: Dreamer from state ends with a higher eval success than plain SAC
+  - claim: Dreamer from state has a higher late eval success than plain SAC
     left: {variant: dreamer}
     op: ">"
     right: {variant: sac}
     holds: most
 scales:
   cpu:
-    # 21 runs of 15 minutes, two at a time: ~2.6 h. Five evaluation episodes, so that a chance success
-    # is not read as a solved task.
-    base: {obs: state, total_steps: 10000000, max_minutes: 15, video: false, eval_episodes: 5,
-           eval_every: 1000, log_every: 500, checkpoint_every: 5000}
+    # 21 runs of 15 CPU minutes, two at a time: ~2.6 h. Five evaluation episodes from seeded hand
+    # offsets (Kitchen resets are deterministic), so that a chance success is not read as a solved task;
+    # 15 evaluations, one per CPU minute, for every learner.
+    base: {obs: state, total_steps: 10000000, max_cpu_minutes: 15, video: false, eval_episodes: 5,
+           eval_count: 15, eval_starts: offsets, log_every: 500, checkpoint_every: 5000}
     when:
       # Dreamer makes ~15x fewer env steps in the same time (one 500 x 6 update per primitive).
       - if: {variant: dreamer}
-        set: {eval_every: 250, log_every: 125, checkpoint_every: 1000}
+        set: {log_every: 125, checkpoint_every: 1000}
     resources: {cpus: 1}
     claims:
-      - claim: Self-imitation (beyond the paper) ends with a higher eval success than plain SAC
+      - claim: Self-imitation (beyond the paper) has a higher late eval success than plain SAC
         left: {variant: sac-self-imitation}
         op: ">"
         right: {variant: sac}

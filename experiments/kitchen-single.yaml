@@ -16,15 +16,15 @@ grid:
   control: [primitives, raw]
 max_failures: 1
 claims:
-  - claim: RAPS solves the Kitchen subtasks (final eval success >= 0.5 on most of them; Figs. 3 and 5)
+  - claim: RAPS solves the Kitchen subtasks (late eval success >= 0.5 on most of them; Figs. 3 and 5)
     left: {control: primitives}
     op: ">="
     right: 0.5
-  - claim: Raw actions fail on most Kitchen subtasks (final eval success < 0.5; Figs. 3 and 5)
+  - claim: Raw actions fail on most Kitchen subtasks (late eval success < 0.5; Figs. 3 and 5)
     left: {control: raw}
     op: "<"
     right: 0.5
-  - claim: Primitives beat raw actions in final success (Figs. 3 and 5)
+  - claim: Primitives beat raw actions in late success (Figs. 3 and 5)
     left: {control: primitives}
     op: ">"
     right: {control: raw}
@@ -59,18 +59,18 @@ claims:
     over: null
 scales:
   cpu:
-    # Fits a 2-core machine: 15 minutes a run, two at a time (42 runs: ~5.3 h). The learner is the one
-    # the Kitchen pilot chose (docs/results/kitchen/kitchen-pilot/READING.md): SAC from state with
-    # self-imitation (beyond the paper), for both action spaces; primitives evaluated as in the pilot
-    # (5 episodes every 1,000 steps), so that `--reuse docs/results/kitchen/kitchen-pilot/sweep` takes its seed-0
-    # primitive runs.
-    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_minutes: 15,
-           video: false, eval_episodes: 5, checkpoint_every: 5000}
+    # Fits a 2-core machine: 15 CPU minutes a run, two at a time (42 runs: ~5.3 h). The learner is the
+    # one the Kitchen pilot chose (docs/results/kitchen/kitchen-pilot/READING.md): SAC from state with
+    # self-imitation (beyond the paper), for both action spaces, evaluated as in the pilot (15
+    # evaluations, one per CPU minute, of 5 episodes from seeded hand offsets), so that `--reuse` of the
+    # pilot's sweep takes its seed-0 primitive runs.
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 15,
+           video: false, eval_count: 15, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
     when:
       - if: {control: primitives}
-        set: {eval_every: 1000, log_every: 500}
+        set: {log_every: 500}
       - if: {control: raw}
-        set: {eval_every: 5000, log_every: 2800}
+        set: {log_every: 2800}
     resources: {cpus: 1}
   full:
     # From 64x64 pixels (PPO 84x84), the original code's budgets per algorithm and action space:

@@ -32,16 +32,17 @@ claims:
     holds: most
 scales:
   cpu:
-    # SAC from state, one seed, 10 minutes a run, two at a time (100 runs: ~8.5 h).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 10, video: false,
-           eval_episodes: 1, checkpoint_every: 5000}
+    # SAC from state, one seed, 10 CPU minutes a run, two at a time (100 runs: ~8.5 h); 10 evaluations,
+    # one per CPU minute, of 5 episodes from seeded hand offsets, for both action spaces.
+    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 10, video: false,
+           eval_count: 10, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
     grid:
       seed: [0]
     when:
       - if: {control: primitives}
-        set: {eval_every: 500, log_every: 250}
+        set: {log_every: 250}
       - if: {control: raw}
-        set: {eval_every: 5000, log_every: 2500}
+        set: {log_every: 2500}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels, the budgets of the six-task experiment (1.2M / 5.01M env steps).

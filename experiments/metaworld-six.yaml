@@ -14,7 +14,7 @@ grid:
   seed: [0, 1, 2]
 max_failures: 1
 claims:
-  - claim: Primitives beat raw actions in final success (appendix A, Fig. 3)
+  - claim: Primitives beat raw actions in late success (appendix A, Fig. 3)
     left: {control: primitives}
     op: ">"
     right: {control: raw}
@@ -25,22 +25,24 @@ claims:
     op: "<"
     right: {control: raw}
     holds: most
-  - claim: Primitives reach success 0.5 sooner in wall-clock than raw actions
-    metric: wall_time_to_0.5
+  - claim: Primitives reach success 0.5 sooner in CPU time than raw actions
+    metric: cpu_time_to_0.5
     left: {control: primitives}
     op: "<"
     right: {control: raw}
     holds: most
 scales:
   cpu:
-    # Fits a 2-core machine: SAC from state, 15 minutes a run, two runs at a time (36 runs: ~4.5 h).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
-           eval_episodes: 1, checkpoint_every: 5000}
+    # Fits a 2-core machine: SAC from state, 15 CPU minutes a run, two runs at a time (36 runs: ~4.5 h).
+    # One evaluation protocol for both action spaces: 15 evaluations, one per CPU minute, of 5 episodes
+    # from seeded hand offsets (the same for every run).
+    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 15, video: false,
+           eval_count: 15, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
     when:
       - if: {control: primitives}
-        set: {eval_every: 500, log_every: 250}
+        set: {log_every: 250}
       - if: {control: raw}
-        set: {eval_every: 5000, log_every: 2500}
+        set: {log_every: 2500}
     resources: {cpus: 1}
   full:
     # The paper's: Dreamer from 64x64 pixels, the original code's budgets (Dreamer over primitives

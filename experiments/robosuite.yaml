@@ -18,15 +18,17 @@ claims:
     holds: all
 scales:
   cpu:
-    # SAC from state, 20 minutes a run, two at a time (12 runs: ~2 h). A primitive costs 0.3-2.3 s of
-    # simulation here, so expect a few thousand env steps per run (README, known limits).
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 20, video: false,
-           eval_episodes: 1, checkpoint_every: 1000}
+    # SAC from state, 20 CPU minutes a run, two at a time (12 runs: ~2 h). A primitive costs 0.3-2.3 s of
+    # simulation here, so expect a few thousand env steps per run (README, known limits). 20 evaluations,
+    # one per CPU minute, from seeded hand offsets; one episode each, since an evaluation episode over
+    # primitives costs seconds of the budget.
+    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 20, video: false,
+           eval_count: 20, eval_starts: offsets, eval_episodes: 1, checkpoint_every: 1000}
     when:
       - if: {control: primitives}
-        set: {eval_every: 250, log_every: 100}
+        set: {log_every: 100}
       - if: {control: raw}
-        set: {eval_every: 5000, log_every: 2500}
+        set: {log_every: 2500}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels; the original code's budgets: 1000 x 20 x 60 = 1.2M primitive steps,

@@ -15,11 +15,11 @@ grid:
   seed: [0, 1, 2]
 max_failures: 1
 claims:
-  - claim: Primitives beat VICES in final success (Figs. 3-5)
+  - claim: Primitives beat VICES in late success (Figs. 3-5)
     left: {control: primitives}
     op: ">"
     right: {control: vices}
-  - claim: Primitives beat DMPs (NDP) in final success (Fig. 16)
+  - claim: Primitives beat DMPs (NDP) in late success (Fig. 16)
     left: {control: primitives}
     op: ">"
     right: {control: dmp}
@@ -28,35 +28,37 @@ claims:
     left: {control: primitives}
     op: "<"
     right: {control: vices}
-  - claim: Primitives reach success 0.5 sooner in wall-clock than DMPs (Fig. 16)
-    metric: wall_time_to_0.5
+  - claim: Primitives reach success 0.5 sooner in CPU time than DMPs (Fig. 16; wall-clock on a machine to itself)
+    metric: cpu_time_to_0.5
     left: {control: primitives}
     op: "<"
     right: {control: dmp}
 scales:
   cpu:
-    # Fits a 2-core machine: SAC from state, 15 minutes a run, two at a time, on one Kitchen and one
+    # Fits a 2-core machine: SAC from state, 15 CPU minutes a run, two at a time, on one Kitchen and one
     # Meta-World task (24 runs: ~3 h).
     grid:
       task: [kitchen-microwave, metaworld-drawer-close]
-    base: {algo: sac, obs: state, total_steps: 10000000, max_minutes: 15, video: false,
-           eval_episodes: 1, checkpoint_every: 5000}
+    # One evaluation protocol for every action space: 15 evaluations, one per CPU minute, of 5 episodes
+    # from seeded hand offsets (the same for every run).
+    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 15, video: false,
+           eval_count: 15, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
     when:
       - if: {control: primitives}
-        set: {eval_every: 500, log_every: 250}
+        set: {log_every: 250}
       - if: {control: raw}
-        set: {eval_every: 5000, log_every: 2800}
+        set: {log_every: 2800}
       - if: {control: vices}
-        set: {eval_every: 5000, log_every: 2800}
+        set: {log_every: 2800}
       - if: {control: dmp}
-        set: {eval_every: 1000, log_every: 560}
+        set: {log_every: 560}
       # kitchen-microwave as in kitchen-single (the Kitchen pilot's learner, SAC with self-imitation,
-      # beyond the paper; 5 evaluation episodes), so that `--reuse` its sweep takes the primitive and raw
-      # trials; the VICES and DMP runs of the task get the same learner.
+      # beyond the paper), so that `--reuse` its sweep takes the primitive and raw trials; the VICES and
+      # DMP runs of the task get the same learner.
       - if: {task: kitchen-microwave}
-        set: {sac.self_imitation: 5.0, eval_episodes: 5}
+        set: {sac.self_imitation: 5.0}
       - if: {task: kitchen-microwave, control: primitives}
-        set: {eval_every: 1000, log_every: 500}
+        set: {log_every: 500}
       # drawer-close as in metaworld-six (one placement, raw rows per 5 episodes), so that
       # `raps sweep --reuse docs/results/metaworld-six/sweep` takes its primitive and raw trials.
       - if: {task: metaworld-drawer-close}

@@ -193,7 +193,7 @@ def test_an_experiment_file_expands_into_valid_trials_with_a_cost():
     exp = load(Path(__file__).resolve().parents[1] / "experiments" / "metaworld-six.yaml", "cpu")
     text = dry_run_text(exp, concurrency=2)
     assert len(exp.trials()) == 36 and "25 steps/s: docs/benchmarks.md" in text
-    assert "9.0 trial-hours" in text  # 36 runs of 15 minutes
+    assert "9.0 trial-hours" in text and "or 15 CPU min" in text  # 36 runs of 15 CPU minutes
 
 
 def test_a_trial_without_a_measured_rate_is_bounded_by_its_time_budget():

@@ -25,9 +25,10 @@ threshold (time to it: inf) is not tested.
 
 Metrics (per trial, see `raps.sweep.results.trial_metrics`): late_success (mean eval success over the
 last fifth of the budget), held (share of those evaluations at >= 0.5), late_return, final_success,
-best_success, final_return, best_return, untrained_success, {env_steps,wall_time,updates}_to_{0.5,0.9}
+best_success, final_return, best_return, untrained_success,
+{env_steps,wall_time,cpu_time,updates}_to_{0.5,0.9}
 (from the running mean of 3 evaluations after the first update; inf if never reached),
-final_env_steps, final_wall_time, final_updates, min_cpu_share, mean_cpu_share,
+final_env_steps, final_wall_time, final_cpu_time, final_updates, min_cpu_share, mean_cpu_share,
 first_unique_primitives and final_unique_primitives (the evaluation policy's unique primitives per
 episode, at the first evaluation after the first update and at the last), min_final_usage (the least
 used primitive's share of the final evaluation's calls), final_usage:<primitive>,
@@ -52,9 +53,9 @@ METRICS = (
     "late_success", "held", "late_return", "untrained_success", "late_evaluations",
     "min_cpu_share", "mean_cpu_share",
     "final_success", "best_success", "final_return", "best_return",
-    "final_env_steps", "final_wall_time", "final_updates",
+    "final_env_steps", "final_wall_time", "final_cpu_time", "final_updates",
     "first_unique_primitives", "final_unique_primitives", "min_final_usage",
-    *(f"{x}_to_{t}" for t in (0.5, 0.9) for x in ("env_steps", "wall_time", "updates")),
+    *(f"{x}_to_{t}" for t in (0.5, 0.9) for x in ("env_steps", "wall_time", "cpu_time", "updates")),
 )  # fmt: skip
 PREFIXED = ("final_usage:", "final_usage_rank:")
 

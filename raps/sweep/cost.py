@@ -129,17 +129,17 @@ def trial_cost(trial: Trial) -> TrialCost:
     budget = f"{cfg.total_steps:,} steps" + (
         f" or {cfg.max_minutes:g} min" if cfg.max_minutes is not None else ""
     )
+    budget += f" or {cfg.max_cpu_minutes:g} CPU min" if cfg.max_cpu_minutes is not None else ""
+    # A CPU-time budget bounds the wall-clock as a wall-clock one does where the trial has the CPUs it
+    # holds to itself (CPU share 1); on a loaded machine it takes longer.
+    limits = [60.0 * m for m in (cfg.max_minutes, cfg.max_cpu_minutes) if m is not None]
     if rate is None:
         unknown = f"no measured rate for {cfg.algo} {cfg.control} {cfg.obs}"
-        if cfg.max_minutes is None:
+        if not limits:
             return TrialCost(trial, cfg.total_steps, None, budget, unknown)
         # The time budget still bounds it (a trial stops at whichever budget it meets first).
-        return TrialCost(
-            trial, cfg.total_steps, 60.0 * cfg.max_minutes, budget, f"{unknown}: its time budget"
-        )
-    seconds = cfg.total_steps / rate.steps_per_s
-    if cfg.max_minutes is not None:
-        seconds = min(seconds, 60.0 * cfg.max_minutes)
+        return TrialCost(trial, cfg.total_steps, min(limits), budget, f"{unknown}: its time budget")
+    seconds = min([cfg.total_steps / rate.steps_per_s, *limits])
     return TrialCost(trial, cfg.total_steps, seconds, budget, f"{rate.steps_per_s:g} steps/s: {rate.source}")
 
 
@@ -173,12 +173,12 @@ def dry_run_text(exp: Experiment, concurrency: int | None = None, skip: dict[str
         f"{', '.join(exp.axes) or 'no axes'}; per trial {exp.cpus:g} CPU, {exp.gpus:g} GPU; "
         f"{exp.max_failures} retries",
         "",
-        f"{'trial':<60} {'budget':<24} {'est. h':>7}",
+        f"{'trial':<60} {'budget':<32} {'est. h':>7}",
     ]
     for c in costs:
         hours = "?" if c.seconds is None else f"{c.seconds / 3600:.2f}"
         why = f"  ({skip[c.trial.id]}: not run)" if c.trial.id in skip else ""
-        lines.append(f"{c.trial.id:<60} {c.budget:<24} {hours:>7}{why}")
+        lines.append(f"{c.trial.id:<60} {c.budget:<32} {hours:>7}{why}")
     lines += ["", "rates used (env steps/s of one trial on one CPU):"]
     for source in sorted({c.source for c in costs if c.trial.id not in skip}):
         lines.append(f"  - {source}")

@@ -22,7 +22,12 @@ from raps.sweep import results as tables
 from raps.sweep import stats
 from raps.sweep.results import TrialRecord, param_text
 
-X_LABELS = {"env_steps": "environment steps", "wall_time": "wall-clock (s)", "updates": "gradient updates"}
+X_LABELS = {
+    "env_steps": "environment steps",
+    "wall_time": "wall-clock (s)",
+    "cpu_time": "CPU time per CPU held (s)",
+    "updates": "gradient updates",
+}
 GRID_POINTS = 40
 
 
@@ -236,6 +241,8 @@ def plot_curves(
     colors = _colors(sorted(_by_line(records, lines)))
     paths = []
     for x, xlabel in X_LABELS.items():
+        if not any(r.rows and r.rows[-1].get(x) not in (None, "") for r in records):
+            continue  # runs from before the axis was logged (cpu_time)
         plt, fig, axes = _figure(len(panels))
         for ax, (name, members) in zip(axes, panels.items()):
             _plot_lines(ax, _by_line(members, lines), x, y, colors, (sweep["name"], name))

@@ -20,13 +20,15 @@ from pathlib import Path
 from raps.sweep import trial as trial_files
 
 #: Columns that differ between two runs of the same sweep even when every trial is reproduced exactly.
-VOLATILE_COLUMNS = ("wall_time", "node_id", "node_ip")
+VOLATILE_COLUMNS = ("wall_time", "cpu_time", "cpu_share", "node_id", "node_ip")
 THRESHOLDS = (0.5, 0.9)
 #: Controls other than primitives: each of their actions reports the control's own name as its
 #: `primitive` (so a run logs e.g. `eval_usage_vices`), which is no primitive usage. The same as
 #: `raps.suites.base.CONTROLS` without "primitives" (a test keeps them equal; that module loads MuJoCo).
 LOW_LEVEL_CONTROLS = ("raw", "joint_velocity", "vices", "dmp")
-X_AXES = ("env_steps", "wall_time", "updates")
+#: The axes of time and experience a run logs; cpu_time (CPU seconds per CPU held) in runs since the
+#: CPU-time budget, the "time" of a sweep that a loaded machine cannot shrink.
+X_AXES = ("env_steps", "wall_time", "cpu_time", "updates")
 
 
 @dataclass

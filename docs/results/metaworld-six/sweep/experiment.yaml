@@ -14,7 +14,7 @@ grid:
   seed: [0, 1, 2]
 max_failures: 1
 claims:
-  - claim: Primitives beat raw actions in final success (appendix A, Fig. 3)
+  - claim: Primitives beat raw actions in late success (appendix A, Fig. 3)
     left: {control: primitives}
     op: ">"
     right: {control: raw}

@@ -15,11 +15,11 @@ grid:
   seed: [0, 1, 2]
 max_failures: 1
 claims:
-  - claim: Primitives beat VICES in final success (Figs. 3-5)
+  - claim: Primitives beat VICES in late success (Figs. 3-5)
     left: {control: primitives}
     op: ">"
     right: {control: vices}
-  - claim: Primitives beat DMPs (NDP) in final success (Fig. 16)
+  - claim: Primitives beat DMPs (NDP) in late success (Fig. 16)
     left: {control: primitives}
     op: ">"
     right: {control: dmp}

@@ -13,7 +13,7 @@ grid:
   dummy: [3dof, none]
 max_failures: 1
 claims:
-  - claim: Removing the dummy primitive hurts final success (Fig. 14)
+  - claim: Removing the dummy primitive hurts late success (Fig. 14)
     left: {dummy: 3dof}
     op: ">"
     right: {dummy: none}

@@ -13,7 +13,7 @@ grid:
   seed: [0]
 max_failures: 1
 claims:
-  - claim: RL does not solve Kitchen with joint-velocity control (final eval success < 0.5; appendix C.1)
+  - claim: RL does not solve Kitchen with joint-velocity control (late eval success < 0.5; appendix C.1)
     left: {control: joint_velocity}
     op: "<"
     right: 0.5

@@ -13,8 +13,8 @@ grid:
   control: [primitives, raw]
 max_failures: 1
 claims:
-  - claim: Primitives collect more subtasks than raw actions (final eval return, Fig. 4)
-    metric: final_return
+  - claim: Primitives collect more subtasks than raw actions (late eval return, Fig. 4)
+    metric: late_return
     left: {control: primitives}
     op: ">"
     right: {control: raw}

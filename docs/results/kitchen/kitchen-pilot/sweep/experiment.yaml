@@ -23,7 +23,7 @@ variants:
   dreamer: {algo: dreamer}
 max_failures: 1
 claims:
-  - claim: Dreamer from state ends with a higher eval success than plain SAC
+  - claim: Dreamer from state has a higher late eval success than plain SAC
     left: {variant: dreamer}
     op: ">"
     right: {variant: sac}
@@ -40,7 +40,7 @@ scales:
         set: {eval_every: 250, log_every: 125, checkpoint_every: 1000}
     resources: {cpus: 1}
     claims:
-      - claim: Self-imitation (beyond the paper) ends with a higher eval success than plain SAC
+      - claim: Self-imitation (beyond the paper) has a higher late eval success than plain SAC
         left: {variant: sac-self-imitation}
         op: ">"
         right: {variant: sac}

@@ -16,15 +16,15 @@ grid:
   control: [primitives, raw]
 max_failures: 1
 claims:
-  - claim: RAPS solves the Kitchen subtasks (final eval success >= 0.5 on most of them; Figs. 3 and 5)
+  - claim: RAPS solves the Kitchen subtasks (late eval success >= 0.5 on most of them; Figs. 3 and 5)
     left: {control: primitives}
     op: ">="
     right: 0.5
-  - claim: Raw actions fail on most Kitchen subtasks (final eval success < 0.5; Figs. 3 and 5)
+  - claim: Raw actions fail on most Kitchen subtasks (late eval success < 0.5; Figs. 3 and 5)
     left: {control: raw}
     op: "<"
     right: 0.5
-  - claim: Primitives beat raw actions in final success (Figs. 3 and 5)
+  - claim: Primitives beat raw actions in late success (Figs. 3 and 5)
     left: {control: primitives}
     op: ">"
     right: {control: raw}
