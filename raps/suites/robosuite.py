@@ -19,8 +19,10 @@ every arm.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
-from collections.abc import Callable
+import logging
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import mujoco
@@ -100,15 +102,41 @@ def task_names() -> list[str]:
     return list(TASKS)
 
 
+#: robosuite's own `logging` logger (`robosuite.utils.log_utils.ROBOSUITE_DEFAULT_LOGGER`).
+ROBOSUITE_LOGGER = "robosuite_logs"
+
+
+class _ErrorsOnly(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.ERROR
+
+
+@contextlib.contextmanager
+def quiet_robosuite() -> Iterator[None]:
+    """robosuite's logger passes only errors while robosuite is imported and its envs are built here.
+    Its INFO and WARNING lines there (no private macro file, robosuite_models or the mink IK not
+    installed, the controller file read at every build) concern none of the single-arm OSC tasks, and
+    would fill the demo's, `raps train`'s and every sweep trial's output. A filter on the logger, not its
+    level: robosuite sets the level (to its macros' INFO) itself when it is first imported, which the
+    filter outlives; the logger is as robosuite left it once the block ends."""
+    logger, errors_only = logging.getLogger(ROBOSUITE_LOGGER), _ErrorsOnly()
+    logger.addFilter(errors_only)
+    try:
+        yield
+    finally:
+        logger.removeFilter(errors_only)
+
+
 def controller_config(robot: str, max_delta: float, impedance: dict | None = None) -> dict:
     """robosuite's BASIC composite controller for `robot` with its arm part replaced by OSC_POSITION
     (world-frame deltas, `max_delta` metres per iteration); the robot's default gripper controller stays.
     `impedance`: further OSC settings (control="vices": impedance_mode "variable" and its gain limits)."""
-    from robosuite import load_composite_controller_config
-    from robosuite.controllers import load_part_controller_config
+    with quiet_robosuite():
+        from robosuite import load_composite_controller_config
+        from robosuite.controllers import load_part_controller_config
 
-    config = load_composite_controller_config(controller="BASIC", robot=robot)
-    arm = load_part_controller_config(default_controller="OSC_POSITION")
+        config = load_composite_controller_config(controller="BASIC", robot=robot)
+        arm = load_part_controller_config(default_controller="OSC_POSITION")
     arm.update(
         input_ref_frame="world",
         output_max=[max_delta] * 3,
@@ -124,24 +152,25 @@ def controller_config(robot: str, max_delta: float, impedance: dict | None = Non
 
 def make_robosuite_env(name: str, robot: str, seed: int, impedance: dict | None = None):
     """robosuite's own environment for task `name` on `robot`, as `RobosuiteTask` uses it."""
-    import robosuite
+    with quiet_robosuite():
+        import robosuite
 
-    spec = TASKS[name]
-    return robosuite.make(
-        spec.env_name,
-        robots=robot,
-        controller_configs=controller_config(robot, spec.max_delta, impedance),
-        has_renderer=False,
-        has_offscreen_renderer=False,
-        use_camera_obs=False,
-        control_freq=spec.control_freq,
-        hard_reset=False,
-        ignore_done=True,
-        horizon=10**9,
-        reward_shaping=False,
-        seed=seed,
-        **spec.env_kwargs,
-    )
+        spec = TASKS[name]
+        return robosuite.make(
+            spec.env_name,
+            robots=robot,
+            controller_configs=controller_config(robot, spec.max_delta, impedance),
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            use_camera_obs=False,
+            control_freq=spec.control_freq,
+            hard_reset=False,
+            ignore_done=True,
+            horizon=10**9,
+            reward_shaping=False,
+            seed=seed,
+            **spec.env_kwargs,
+        )
 
 
 def _lift_state(env) -> np.ndarray:
