@@ -184,10 +184,25 @@ def config_from_json(data: dict) -> TrainConfig:
     return runs.config_from_json(data, TrainConfig)
 
 
+def _reproducible(cfg: TrainConfig) -> bool:
+    """Whether the run uses the reproducible mode: a resumed run as it started (its saved config.json,
+    read without torch; a run saved before the mode ran without it), a new one as `cfg` says."""
+    run = Path(cfg.run_dir) if cfg.run_dir is not None else default_run_dir(cfg)
+    if cfg.resume and (run / "config.json").exists():
+        try:
+            return bool(json.loads((run / "config.json").read_text())["config"].get("reproducible", False))
+        except (OSError, ValueError, KeyError):
+            pass  # an unreadable config: the resume fails on it with its own message
+    return cfg.reproducible
+
+
 def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
     """Run (or resume) training; returns the run directory. On resume the saved run's step target
     grows to `cfg.total_steps` if that is larger; `keep_total_steps` keeps the saved target (the CLI sets
     it when `--total-steps` was not given)."""
+    from raps import machine
+
+    mode = machine.pin_environment(_reproducible(cfg), cfg.device)  # before anything imports torch
     validate(cfg)
     if cfg.resume:
         run = _run_dir(cfg)
@@ -217,6 +232,7 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         cfg = dataclasses.replace(cfg, run_dir=run, primitive_set=primitive_names(cfg))
     derived = derive(cfg)
     (run / "config.json").write_text(json.dumps(runs.config_to_json(cfg, derived), indent=2))
+    machine.write_run_record(run, machine.enter_mode(mode, derived.device), resumed=cfg.resume)
     with stop.on_sigterm():  # SIGTERM: checkpoint at the next boundary, then Terminated (exit 143)
         if cfg.algo == "dreamer":
             from raps.agents.dreamer.trainer import train_dreamer

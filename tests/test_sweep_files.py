@@ -344,6 +344,9 @@ def _fake_sweep(directory: Path, with_usage: bool, name: str = "unit", claims: l
                 )
         (state / "done.json").write_text(json.dumps({"evaluations": {}}))
         launch = {"node_id": "n1", "node_ip": "1.2.3.4", **({"machine": "CPU-A, 2 cores"} if i % 2 else {})}
+        if i == 1:  # one trial in the reproducible mode: its rerun needs only the vendor and torch build
+            cpu, torch = {"vendor": "GenuineIntel"}, {"torch": "2.13.0"}
+            launch.update(reproducible=True, machine_record={"cpu": cpu, "torch": torch})
         (state / "trial.json").write_text(json.dumps({"launches": [launch]}))
     sweep = {
         "name": name,
@@ -368,13 +371,21 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert "raps sweep unit.yaml" in text and "raps train" in text
     # Each finished, time-budgeted trial gets the step-budget command that reproduces it exactly.
     # ... with the trial's torch threads (one per CPU it held), on which its floating-point results depend.
+    # (The reproducible mode's trial pins one thread itself: no prefix.)
     prefix = "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 raps train "
-    exact = [line for line in text.splitlines() if line.startswith(prefix) and "-exact " in line]
+    exact = [line for line in text.splitlines() if "-exact " in line and "raps train" in line]
     assert len(exact) == 8 and all("--total-steps 20 " in c and "--max-minutes" not in c for c in exact)
-    # ... grouped by the CPU each ran on (half of these records name theirs), which an exact rerun needs.
-    block = text[text.index("# ran on: ") :]
-    assert block.count("# ran on: ") == 2 and "# ran on: CPU-A, 2 cores\n" in block
-    assert "# ran on: not recorded (see Machine below)\n" in block
+    assert (
+        sum(c.startswith(prefix) for c in exact) == 7 and sum(c.startswith("raps train") for c in exact) == 1
+    )
+    # ... grouped by what the machine must match: the CPU each ran on (half of these records name
+    # theirs) with its threads, or in the reproducible mode the CPU vendor and torch build.
+    block = text[text.index("To reproduce a finished trial") :]
+    assert "# same CPU kind and thread count as it ran on: CPU-A, 2 cores\n" in block
+    assert "# same CPU kind and thread count as it ran on: not recorded (see Machine below)\n" in block
+    assert (
+        "# reproducible mode: any x86-64 CPU with AVX2 from GenuineIntel, torch 2.13.0 (ran on CPU-A" in block
+    )
     figures = {p.name for p in (tmp_path / "out").glob("*.png")}
     assert {
         "curves_env_steps.png",

@@ -100,9 +100,21 @@ class TrainConfig:
     grasp,lift,move_delta_ee_pose); kept in the library's canonical order. None: the suite's set.
     Primitives only; --dummy none removes move_delta_ee_pose from it."""
     progress: bool = True
+    reproducible: bool = True
+    """Reproducible kernels (`raps.machine`): pin torch's CPU kernel paths (MKL's CNR branch AVX2, ATen's
+    AVX2 kernels, oneDNN's ISA at most AVX2), one thread and deterministic algorithms, so that a CPU run's
+    metrics and weights are identical on every x86-64 machine with AVX2 of the same CPU vendor and torch
+    build (machine.json records the machine and whether the mode took effect). --no-reproducible: the
+    machine's own fastest kernels and threads. GPU kernels are not pinned."""
     sac: SACConfig = field(default_factory=SACConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     dreamer: DreamerConfig = field(default_factory=DreamerConfig)
+
+    @staticmethod
+    def legacy_defaults(saved: dict) -> dict:
+        """Fields added later whose default changed what a run does, as runs saved before them ran
+        (`raps.runs.from_json`): a run saved before the reproducible mode ran without it."""
+        return {"reproducible": False}
 
 
 def primitive_names(cfg: TrainConfig) -> tuple[str, ...] | None:

@@ -227,6 +227,7 @@ TRAIN: dict[str, Domain] = {
     "dummy": Choice(tuple(DUMMIES)),
     "primitive_set": Rule("primitive names (a,b,c) or None", _names),
     "progress": Flag(),
+    "reproducible": Flag(),
 }
 
 SAC: dict[str, Domain] = {

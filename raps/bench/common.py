@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import os
-import platform
 import time
 from collections.abc import Callable, Iterator
 from contextvars import ContextVar
@@ -14,16 +12,10 @@ from pathlib import Path
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+    """The machine's one-line description (`raps.machine.describe`: CPU model, family/model, ISA, cores)."""
+    from raps.machine import describe
+
+    return describe()
 
 
 def best_of(fn: Callable[[], object], repeats: int) -> list[float]:

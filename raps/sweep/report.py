@@ -115,16 +115,29 @@ def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
                 f"  - node {n['host']} {n['ip']} ({n['node_id'][:8]}): {n['cpus']:g} CPUs, "
                 f"{n['gpus']:g} GPUs, {ran} trial(s)"
             )
+    mode = {True: "reproducible mode on", False: "reproducible mode off", None: "mode not recorded"}
+    kinds: dict[tuple[str, bool | None], int] = {}
+    for r in records:
+        if r.launches:
+            key = (r.machine or "not recorded", r.reproducible)
+            kinds[key] = kinds.get(key, 0) + 1
+    for (machine, reproducible), n in kinds.items():
+        out.append(f"- {n} trial(s) last ran on {machine} ({mode[reproducible]})")
     return out + [""]
 
 
+#: The budget flags a time budget is given by: an exact rerun replaces them with the steps reached.
+TIME_BUDGETS = ("--max-minutes", "--max-cpu-minutes")
+
+
 def exact_command(command: list[str], env_steps: int) -> list[str]:
-    """A wall-clock-budgeted trial's command that reproduces its metrics.csv exactly (wall-clock aside):
-    the env steps it reached as `--total-steps` and no `--max-minutes`, into a new run directory beside
-    the trial's. A time budget stops a run at a step that depends on the machine; a step budget does not."""
+    """A time-budgeted trial's command that reproduces its metrics.csv exactly (timing columns aside):
+    the env steps it reached as `--total-steps` and no time budget (`TIME_BUDGETS`), into a new run
+    directory beside the trial's. A time budget stops a run at a step that depends on the machine and
+    its load; a step budget does not."""
     out, i = [], 0
     while i < len(command):
-        if command[i] == "--max-minutes":
+        if command[i] in TIME_BUDGETS:
             i += 2
             continue
         out.append(command[i])
@@ -147,6 +160,23 @@ def _threads_prefix(spec: dict) -> str:
     return " ".join(f"{k}={env[k]}" for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")) + " "
 
 
+def _what_must_match(record: TrialRecord) -> str:
+    """The machines on which a trial's exact rerun matches, in words: in the reproducible mode any
+    x86-64 CPU with AVX2 of the same vendor with the same torch build; otherwise the CPU kind it ran on
+    with its thread count."""
+    if record.reproducible:
+        cpu = record.machine_record.get("cpu", {})
+        torch = record.machine_record.get("torch", {}).get("torch", "")
+        vendor = cpu.get("vendor") or "the same vendor"
+        return (
+            f"reproducible mode: any x86-64 CPU with AVX2 from {vendor}, torch {torch or 'as recorded'} "
+            f"(ran on {record.machine or 'not recorded'})"
+        )
+    return (
+        f"same CPU kind and thread count as it ran on: {record.machine or 'not recorded (see Machine below)'}"
+    )
+
+
 def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     import shlex
 
@@ -159,25 +189,26 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     timed = [
         (r, sweep["trials"][r.id]["command"])
         for r in records
-        if r.status == "done" and r.rows and "--max-minutes" in sweep["trials"][r.id]["command"]
+        if r.status == "done" and r.rows and any(f in sweep["trials"][r.id]["command"] for f in TIME_BUDGETS)
     ]
     if timed:
         out += [
-            "<details><summary>To reproduce a finished trial's metrics.csv exactly (wall-clock aside): its "
-            "command with the env steps it reached instead of the time budget, with its torch thread "
-            "count, on the CPU it ran on (torch's floating-point results differ between CPU kinds, and "
-            "the runs part from the first gradient update)</summary>",
+            "<details><summary>To reproduce a finished trial's metrics.csv exactly (timing columns aside): "
+            "its command with the env steps it reached instead of the time budget, grouped by what the "
+            "machine must match (torch's floating-point results differ between kernel paths, and runs part "
+            "from the first gradient update; a run outside the reproducible mode also needs its thread "
+            "count)</summary>",
             "",
             "```",
         ]
-        machines = list(dict.fromkeys(r.machine for r, _ in timed))
-        for machine in machines:
-            out.append(f"# ran on: {machine or 'not recorded (see Machine below)'}")
+        groups = list(dict.fromkeys(_what_must_match(r) for r, _ in timed))
+        for group in groups:
+            out.append(f"# {group}")
             out += [
-                _threads_prefix(sweep["trials"][r.id])
+                ("" if r.reproducible else _threads_prefix(sweep["trials"][r.id]))
                 + shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"]))))
                 for r, c in timed
-                if r.machine == machine
+                if _what_must_match(r) == group
             ]
         out += ["```", "", "</details>", ""]
     return out

@@ -43,6 +43,10 @@ class TrialRecord:
     node_ip: str = ""
     machine: str = ""
     """CPU, cores, Python and OS of the trial's last launch; blank in records from before it was kept."""
+    reproducible: bool | None = None
+    """Whether the last launch ran in the reproducible-kernels mode (`raps.machine`); None before it."""
+    machine_record: dict = field(default_factory=dict)
+    """The last launch's structured machine record (`raps.machine.record`, without torch's part)."""
     rows: list[dict] = field(default_factory=list)
     evaluations: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
@@ -78,6 +82,8 @@ def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
                 node_id=last.get("node_id", ""),
                 node_ip=last.get("node_ip", ""),
                 machine=last.get("machine", ""),
+                reproducible=last.get("reproducible"),
+                machine_record=last.get("machine_record", {}) or {},
                 rows=rows,
                 evaluations=(done or {}).get("evaluations", {}),
                 config=trial_files.read_json(directory / "runs" / tid / "config.json", {}) or {},

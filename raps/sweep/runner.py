@@ -21,6 +21,7 @@ import datetime as _dt
 import os
 import re
 import shutil
+import signal
 import socket
 import threading
 import time
@@ -32,6 +33,10 @@ from raps.sweep.experiment import Experiment, Trial
 
 #: Ray (local start or joining a cluster) must answer within this many seconds.
 CONNECT_TIMEOUT_S = 45.0
+#: A driver stopped by SIGTERM waits at most this long for its trials' raps train to checkpoint and exit.
+STOP_WAIT_S = 300.0
+#: Exit status of a sweep stopped by SIGTERM (128 + 15, as `raps train`'s).
+STOPPED_EXIT_CODE = 128 + signal.SIGTERM
 
 
 class SweepError(ValueError):
@@ -69,6 +74,8 @@ class SweepOutcome:
     failed: dict[str, str]
     """trial id -> its last error."""
     unfinished: list[str]
+    stopped: bool = False
+    """SIGTERM stopped the sweep (its trials checkpointed; `--resume` continues them)."""
 
 
 def sweep_directory(exp: Experiment, storage: Path) -> Path:
@@ -246,7 +253,7 @@ def _plain(value):
 
 
 def _write_sweep_files(directory: Path, exp: Experiment, trials: list[Trial], cluster: dict, options) -> None:
-    from raps.bench.common import machine
+    from raps.machine import describe as machine
 
     runs = directory / "runs"
     runs.mkdir(parents=True, exist_ok=True)
@@ -329,6 +336,47 @@ def _outcome(directory: Path, trials: list[Trial]) -> SweepOutcome:
     return SweepOutcome(directory, done, failed, unfinished)
 
 
+class _SigtermStop:
+    """While the trials run: SIGTERM passes the stop on to every trial (`trial.request_stop`, seen on
+    every node through the shared storage), writes results.csv at once (the grace before a SIGKILL can
+    be short), waits for the trials' raps train to checkpoint and exit, then ends Tune's experiment as
+    Ctrl+C does (SIGINT: Tune saves its state, the stopped trials stay unfinished). A second SIGTERM
+    ends the driver at once (results.csv is written on the way out)."""
+
+    def __init__(self, directory: Path):
+        self.directory, self.requested, self._previous = directory, False, None
+
+    def __enter__(self) -> _SigtermStop:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
+
+    def _handler(self, signum, frame) -> None:
+        if self.requested:
+            raise SystemExit(STOPPED_EXIT_CODE)
+        self.requested = True
+        os.write(2, b"raps sweep: SIGTERM: stopping the trials at their next checkpoint\n")
+        threading.Thread(target=self._stop, name="raps-sweep-stop", daemon=True).start()
+
+    def _stop(self) -> None:
+        from raps.sweep.results import write_results
+
+        trial_files.request_stop(self.directory)
+        try:
+            write_results(self.directory)
+        except Exception as e:  # the final write still comes; the stop must go on
+            print(f"raps sweep: results.csv not written yet: {type(e).__name__}: {e}")
+        deadline = time.monotonic() + STOP_WAIT_S
+        locks = self.directory / "trials"
+        while any(locks.glob(f"*/{trial_files.LOCK}")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        os.kill(os.getpid(), signal.SIGINT)
+
+
 def _import_ray():
     try:
         import ray
@@ -370,10 +418,18 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
 
             for tid, source in reuse_finished(directory, trials, list(options.reuse)).items():
                 print(f"reused {source} as {tid}")
+        (directory / trial_files.STOP).unlink(missing_ok=True)  # a resumed sweep's trials run again
+        stopper = _SigtermStop(directory)
         try:
-            _fit(directory, exp, trials, options)
+            with stopper:
+                _fit(directory, exp, trials, options)
+        except KeyboardInterrupt:  # the stop's SIGINT, where Tune left Ctrl+C to Python
+            if not stopper.requested:
+                raise
         finally:
             write_results(directory)
     finally:
         ray.shutdown()
-    return _outcome(directory, trials)
+    outcome = _outcome(directory, trials)
+    outcome.stopped = stopper.requested
+    return outcome

@@ -32,6 +32,9 @@ FAILURES = "failures.json"
 TRIAL = "trial.json"
 LOG = "train.log"
 LOCK = "lock.json"
+#: `<sweep>/stop.json`: written by a driver that got SIGTERM (`raps.sweep.runner`); every trial, on any
+#: node (the storage is shared), passes the SIGTERM on to its `raps train`, which checkpoints and exits.
+STOP = "stop.json"
 #: How long a new attempt waits for an earlier `raps train` of the same trial on this host to exit.
 LOCK_WAIT_S = 30.0
 
@@ -208,12 +211,27 @@ def gpu_render_env() -> dict[str, str]:
     return {"MUJOCO_EGL_DEVICE_ID": str(gpus[0])} if gpus else {}
 
 
-def child_env(cpus: float) -> dict:
+def child_env(cpus: float, reproducible: bool = False) -> dict:
+    """The environment of a trial's `raps train` / `raps eval` process. torch (and numpy's BLAS) take
+    their thread count from OMP/MKL_NUM_THREADS: one per CPU the trial holds; with `reproducible` (and a
+    machine the mode covers) the reproducible mode's kernel pins (`raps.machine.PINNED`, one thread)
+    instead, in place before the child imports torch."""
+    from raps import machine
+
     threads = str(max(1, int(cpus)))
-    # torch (and numpy's BLAS) take their thread count from these: one per CPU the trial holds.
     env = {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads, "PYTHONUNBUFFERED": "1"}
     env.update(gpu_render_env())
-    return env
+    return machine.mode_environment(env) if reproducible and machine.unsupported() is None else env
+
+
+def trial_reproducible(spec: dict, run: Path) -> bool:
+    """Whether a trial's `raps train` runs in the reproducible mode: as its run started where it has
+    one (`raps train --resume` keeps the saved run's mode; a run saved before the mode ran without
+    it), else as its command says (`--no-reproducible` turns it off). Read without torch."""
+    saved = read_json(run / "config.json")
+    if isinstance(saved, dict) and isinstance(saved.get("config"), dict):
+        return bool(saved["config"].get("reproducible", False))
+    return "--no-reproducible" not in spec["argv"]
 
 
 def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
@@ -226,14 +244,15 @@ def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
         argv,
         stdout=log_file,
         stderr=subprocess.STDOUT,
-        env=child_env(spec["cpus"]),
+        env=child_env(spec["cpus"], trial_reproducible(spec, run)),
         preexec_fn=_die_with_parent,
     )
 
 
-def _record_launch(state: Path, spec: dict, resume_from: int | None) -> None:
-    from raps.bench.common import machine
+def _record_launch(state: Path, spec: dict, run: Path, resume_from: int | None) -> None:
+    from raps import machine
 
+    reproducible = trial_reproducible(spec, run) and machine.unsupported() is None
     info = read_json(state / TRIAL, {}) or {}
     info.update({"id": spec["id"], "params": spec["params"], "command": spec["command"]})
     info.setdefault("launches", []).append(
@@ -242,9 +261,12 @@ def _record_launch(state: Path, spec: dict, resume_from: int | None) -> None:
             "host": socket.gethostname(),
             **_node(),
             "resume_from_step": resume_from,
-            "threads": max(1, int(spec["cpus"])),
-            # torch's floating-point results differ between CPU kinds: an exact rerun needs the same one.
-            "machine": machine(),
+            "threads": 1 if reproducible else max(1, int(spec["cpus"])),
+            # torch's floating-point results differ between CPU kinds: an exact rerun needs the same
+            # kernel path (the reproducible mode pins it; the run's machine.json has what torch ran).
+            "reproducible": reproducible,
+            "machine": machine.describe(),
+            "machine_record": machine.record(with_torch=False),
         }
     )
     write_json(state / TRIAL, info)
@@ -283,7 +305,8 @@ def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
         log_file.write(f"\n=== {_now()} {' '.join(argv)}\n")
         log_file.flush()
         rc = subprocess.call(
-            argv, stdout=log_file, stderr=subprocess.STDOUT, env=child_env(spec["cpus"]),
+            argv, stdout=log_file, stderr=subprocess.STDOUT,
+            env=child_env(spec["cpus"], trial_reproducible(spec, run)),
             preexec_fn=_die_with_parent,
         )  # fmt: skip
         out = ev.output(run, spec["task"])
@@ -294,10 +317,38 @@ def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
     return results
 
 
-def _follow(proc: subprocess.Popen, metrics: Path, reported: int, report, poll_seconds: float) -> None:
-    """Until the process exits: report every metrics row past env step `reported`, as it appears."""
+def request_stop(sweep_dir: Path) -> None:
+    """Ask every trial of the sweep to stop (`STOP`): its raps train gets SIGTERM, none starts."""
+    write_json(Path(sweep_dir) / STOP, {"time": _now(), "host": socket.gethostname(), "pid": os.getpid()})
+
+
+def stop_requested(sweep_dir: Path) -> bool:
+    return (Path(sweep_dir) / STOP).exists()
+
+
+def _hold_until_stopped() -> None:
+    """A trial the sweep stopped stays running for Tune until the driver ends the experiment, which
+    saves it as unfinished (a trial that returned would count as finished, one that raised as failed)."""
+    while True:
+        time.sleep(1.0)
+
+
+def _follow(
+    proc: subprocess.Popen,
+    metrics: Path,
+    reported: int,
+    report,
+    poll_seconds: float,
+    stop: Path | None = None,
+) -> None:
+    """Until the process exits: report every metrics row past env step `reported`, as it appears; once
+    the file `stop` exists, send the process SIGTERM (once) and keep following it to its exit."""
+    signalled = False
     while True:
         finished = proc.poll() is not None
+        if not finished and not signalled and stop is not None and stop.exists():
+            proc.send_signal(signal.SIGTERM)  # raps train checkpoints at its next boundary and exits
+            signalled = True
         for row in read_rows(metrics):
             step = int(float(row["env_steps"]))
             if step > reported:
@@ -319,22 +370,33 @@ def run_trial(spec: dict, sweep_dir: str, report=None, poll_seconds: float = 1.0
         if report is not None and rows:
             report(as_metrics(rows[-1]))  # Tune sees the finished trial's last row; nothing runs again
         return done
+    if stop_requested(sweep_dir):
+        _hold_until_stopped()  # the sweep is stopping: no new launch
     state.mkdir(parents=True, exist_ok=True)
     _wait_for_earlier_attempt(state)
     resume_from = prepare_run_dir(run)
-    _record_launch(state, spec, resume_from)
+    _record_launch(state, spec, run, resume_from)
     with open(state / LOG, "a") as log_file:
         proc = _start(spec, run, resume_from is not None, log_file)
         write_json(state / LOCK, {"host": socket.gethostname(), "pid": proc.pid})
         try:
             _follow(
-                proc, run / "metrics.csv", -1 if resume_from is None else resume_from, report, poll_seconds
+                proc,
+                run / "metrics.csv",
+                -1 if resume_from is None else resume_from,
+                report,
+                poll_seconds,
+                Path(sweep_dir) / STOP,
             )
         finally:
             if proc.poll() is None:  # the follower failed (e.g. Tune stopped the trial): no orphan
                 proc.kill()
                 proc.wait()
             (state / LOCK).unlink(missing_ok=True)
+        if stop_requested(sweep_dir) and proc.returncode != 0:
+            log_file.write(f"\n=== {_now()} stopped with the sweep (exit code {proc.returncode})\n")
+            log_file.flush()
+            _hold_until_stopped()  # checkpointed (exit 143): a resumed sweep continues from there
         if proc.returncode != 0:
             log_file.flush()
             raise _fail(state, _error(f"raps train exited with code {proc.returncode}", state / LOG))
