@@ -158,3 +158,19 @@ def test_late_fraction_is_checked():
     for bad in (0, -0.1, 1.5, "x", True):
         with pytest.raises(ValueError, match="late fraction must be a number in"):
             check_late_fraction(bad)
+
+
+def test_a_summary_mixes_runs_with_and_without_cpu_time():
+    # Runs from before the CPU-time column beside runs with it, both reaching 0.5: the summary averages
+    # cpu_time_to_0.5 over the runs that log it, and still counts both as reached.
+    from raps.sweep.results import summary_rows
+
+    old = _curve([0.0, 1.0, 1.0, 1.0])
+    new = _curve([0.0, 1.0, 1.0, 1.0])
+    for row in new.rows:
+        row["cpu_time"] = str(float(row["wall_time"]) / 2)
+    old.id, old.params = "old", {"task": "t1", "seed": 0}
+    new.id, new.params = "new", {"task": "t1", "seed": 1}
+    _, (row,) = summary_rows({"axes": ["task", "seed"], "replicates": ["seed"]}, [old, new])
+    assert row["reached_0.5"] == "2/2" and float(row["cpu_time_to_0.5_mean"]) == 15.0
+    assert float(row["wall_time_to_0.5_mean"]) == 30.0

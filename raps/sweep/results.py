@@ -326,7 +326,7 @@ def summary_rows(
             reached = [m for m in metrics if math.isfinite(m.get(f"env_steps_to_{thr}", math.inf))]
             row[f"reached_{thr}"] = f"{len(reached)}/{len(metrics)}"
             for x in X_AXES:
-                _put(row, f"{x}_to_{thr}", [m[f"{x}_to_{thr}"] for m in reached])
+                _put(row, f"{x}_to_{thr}", [m[f"{x}_to_{thr}"] for m in reached if f"{x}_to_{thr}" in m])
         for x in X_AXES:
             values = [m[f"final_{x}"] for m in metrics if f"final_{x}" in m]
             row[f"final_{x}_mean"] = _fmt(mean_std(values)[0]) if values else ""
