@@ -378,6 +378,8 @@ def test_report_writes_the_figures_tables_and_claims(tmp_path, with_usage):
     assert (
         sum(c.startswith(prefix) for c in exact) == 7 and sum(c.startswith("raps train") for c in exact) == 1
     )
+    # ... in the kernel mode each ran in: the runs from before the mode rerun without it.
+    assert all(c.endswith("--no-reproducible") == c.startswith(prefix) for c in exact)
     # ... grouped by what the machine must match: the CPU each ran on (half of these records name
     # theirs) with its threads, or in the reproducible mode the CPU vendor and torch build.
     block = text[text.index("To reproduce a finished trial") :]

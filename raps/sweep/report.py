@@ -177,6 +177,16 @@ def _what_must_match(record: TrialRecord) -> str:
     )
 
 
+def _exact_rerun(record: TrialRecord, command: list[str]) -> list[str]:
+    """`exact_command` of a finished trial, in the kernel mode it ran in: a trial that ran without the
+    reproducible mode (before it existed, or with --no-reproducible) reruns with --no-reproducible, as
+    `raps train` now pins the kernels by default."""
+    out = exact_command(command, int(float(record.rows[-1]["env_steps"])))
+    if not record.reproducible and "--no-reproducible" not in out:
+        out.append("--no-reproducible")
+    return out
+
+
 def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     import shlex
 
@@ -206,7 +216,7 @@ def _commands_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
             out.append(f"# {group}")
             out += [
                 ("" if r.reproducible else _threads_prefix(sweep["trials"][r.id]))
-                + shlex.join(exact_command(c, int(float(r.rows[-1]["env_steps"]))))
+                + shlex.join(_exact_rerun(r, c))
                 for r, c in timed
                 if _what_must_match(r) == group
             ]
