@@ -103,6 +103,46 @@ class Report:
     default metric), in (0, 1]."""
 
 
+@dataclass
+class Plan:
+    task: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="TASK")]
+    """Task id, e.g. metaworld-drawer-close (raps tasks lists them)."""
+    task_seed: int = 0
+    """The placement (single-task Meta-World: object and goal positions), as raps train --task-seed."""
+    seed: int = 0
+    """The planner's own random generator."""
+    method: Literal["horizon", "receding"] = "receding"
+    """CEM over the whole horizon at once, or per decision over the remaining ones (receding horizon)."""
+    budget_rollouts: int | None = 400
+    """Rollouts in all (None: no limit; then give --budget-seconds)."""
+    budget_seconds: float | None = None
+    """Wall-clock seconds in all (None: no limit); the plan then depends on the machine's speed."""
+    workers: int = 1
+    """Processes that run rollouts, each with its own env (the plan is the same for any number)."""
+    horizon: int | None = None
+    """Decisions per episode (default: the task's, 5 on single tasks)."""
+    population: int = 32
+    """Candidates per CEM round."""
+    elites: int = 6
+    """Best candidates each CEM round refits to."""
+    robot: str | None = None
+    """The arm, for tasks that offer a choice (robosuite)."""
+    start_offset: tuple[float, float, float] | None = None
+    """Reset option start_offset (m): start the episode from the hand moved by this much."""
+    save: Path | None = None
+    """Write the plan as JSON here (raps replay FILE replays it)."""
+
+
+@dataclass
+class Replay:
+    file: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="FILE")]
+    """A plan file written by raps plan --save."""
+    video: Path | None = None
+    """Also record the replay as an mp4 here."""
+    video_size: int = 256
+    """Video frame edge in pixels."""
+
+
 def _check_positive(flag: str, value: int) -> None:
     if value < 1:
         raise ValueError(f"--{flag} must be a positive integer, got {value}")
@@ -255,6 +295,55 @@ def _report(options: Report, _args: Sequence[str]) -> int:
     return 0
 
 
+def _plan(options: Plan, _args: Sequence[str]) -> int:
+    from raps.plan import EnvSpec, PlannerConfig, describe, plan, save
+
+    for flag in ("horizon", "budget_rollouts", "population", "elites", "workers"):
+        if getattr(options, flag) is not None:
+            _check_positive(flag.replace("_", "-"), getattr(options, flag))
+    if options.budget_seconds is not None and not options.budget_seconds > 0:
+        raise ValueError(f"--budget-seconds must be a positive number, got {options.budget_seconds}")
+    if options.budget_rollouts is None and options.budget_seconds is None:
+        raise ValueError("give a budget: --budget-rollouts N, --budget-seconds S, or both")
+    cfg = PlannerConfig(
+        method=options.method,
+        seed=options.seed,
+        budget_rollouts=options.budget_rollouts,
+        budget_seconds=options.budget_seconds,
+        population=options.population,
+        elites=options.elites,
+        workers=options.workers,
+    )
+    cfg.check()  # before any env is built
+    spec = EnvSpec(options.task, options.task_seed, options.horizon, options.robot, options.start_offset)
+    result = plan(spec, cfg)
+    print(describe(result))
+    if options.save is not None:
+        print(f"wrote {save(result, options.save)}")
+    return 0 if result["success"] else 1
+
+
+def _replay(options: Replay, _args: Sequence[str]) -> int:
+    from raps.plan import load, replay
+
+    _check_positive("video-size", options.video_size)
+    data = load(options.file)
+    result = replay(data, options.video, options.video_size)
+    for i, step in enumerate(result.steps):
+        args = " ".join(f"{k}={v:+.3f}" for k, v in step["args"].items())
+        print(f"  {i + 1}. {step['primitive']:<20s} {args}{'  -> success' if step['success'] else ''}")
+    same = result.final_physics_sha256 == data.get("final_physics_sha256")
+    print(
+        f"{data['task']} (task seed {data['task_seed']}): replayed from reset, "
+        f"{'success' if result.success else 'no success'} "
+        f"(saved: {'success' if data['success'] else 'no success'}); "
+        f"final physics state {'bit-identical to' if same else 'differs from'} the saved run"
+    )
+    if options.video is not None:
+        print(f"wrote {options.video}")
+    return 0 if result.success else 1
+
+
 def _train_config() -> type:
     from raps.train import TrainConfig  # torch-free: the config lives apart from the trainers
 
@@ -317,6 +406,12 @@ COMMANDS: dict[str, Command] = {
         _sweep,
     ),
     "report": Command("figures and REPORT.md (with the claims table) of a sweep", lambda: Report, _report),
+    "plan": Command(
+        "CEM over primitive sequences with the simulator as the model: a solution that replays from reset",
+        lambda: Plan,
+        _plan,
+    ),
+    "replay": Command("replay a plan file from reset (success, --video)", lambda: Replay, _replay),
 }
 
 
