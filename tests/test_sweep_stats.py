@@ -174,3 +174,19 @@ def test_a_summary_mixes_runs_with_and_without_cpu_time():
     _, (row,) = summary_rows({"axes": ["task", "seed"], "replicates": ["seed"]}, [old, new])
     assert row["reached_0.5"] == "2/2" and float(row["cpu_time_to_0.5_mean"]) == 15.0
     assert float(row["wall_time_to_0.5_mean"]) == 30.0
+
+
+def test_one_run_per_cell_is_never_decided():
+    # One seed per task: 1.0 against 0.0 everywhere, but the bootstrap has no spread to resample.
+    records = [r for r in _records(lambda t, c, s: [0.0] + [1.0 if c == "primitives" else 0.0] * 9)]
+    one_seed = [r for r in records if r.params["seed"] == 0]
+    grid = {**GRID, "seed": [0]}
+    (result,) = evaluate_claims([BEAT], list(grid), grid, one_seed)
+    assert result.holds == "inconclusive", result
+    assert all("fewer than 2 runs" in d for d in result.details), result.details
+    (against_number,) = evaluate_claims(
+        [{"claim": "c", "left": {"control": "raw"}, "op": "<", "right": 0.5}], list(grid), grid, one_seed
+    )
+    assert against_number.holds == "inconclusive"
+    (three,) = evaluate_claims([BEAT], list(GRID), GRID, records)
+    assert three.holds == "holds"

@@ -66,6 +66,9 @@ DEFAULT_METRIC = "late_success"
 #: Trials whose CPU share (CPU time per CPU held over wall-clock) fell below this are left out of
 #: claims on wall-clock metrics: a loaded CPU, not the method, made them slow.
 LOW_CPU_SHARE = 0.8
+#: Runs a side needs in every compared cell for a decided verdict: a bootstrap over one run per cell
+#: has no seed-to-seed spread to resample, so its interval is a point and would decide from one run.
+MIN_RUNS = 2
 
 
 def cpu_share(record) -> float | None:
@@ -226,6 +229,17 @@ class _Comparison:
 
 
 def _compare_strata(left, right, op: str, tolerance: float, seed: int) -> _Comparison:
+    """One comparison over paired strata (tasks), `_compare_intervals` with the verdict held at
+    inconclusive where a cell has fewer than `MIN_RUNS` runs on a side."""
+    result = _compare_intervals(left, right, op, tolerance, seed)
+    cells = [v for side in (left, right) if isinstance(side, dict) for v in side.values()]
+    if result.verdict in (HOLDS, NOT_HOLDS) and any(len(v) < MIN_RUNS for v in cells):
+        result.verdict = INCONCLUSIVE
+        result.statistic += f" (a cell with fewer than {MIN_RUNS} runs: no seed-to-seed spread)"
+    return result
+
+
+def _compare_intervals(left, right, op: str, tolerance: float, seed: int) -> _Comparison:
     """One comparison over paired strata (tasks). Side against side: for >, >=, <, <= the probability
     of improvement P(left op right) with its interval, decided against 0.5; for ~ the mean difference
     within the tolerance. Side against a number: the side's mean against it."""
