@@ -72,7 +72,11 @@ mkdir -p "$STORAGE"
 for name in "${SWEEPS[@]}"; do
   dir="$STORAGE/$name-cpu" archived="$(results_dir "$name")/sweep"
   if [ ! -e "$dir" ] && [ -f "$archived/sweep.json" ]; then cp -r "$archived" "$dir"; fi
-  args=(sweep "experiments/$name.yaml" --scale cpu --storage "$STORAGE" --max-concurrent 2)
+  # A sweep that exists goes on with the experiment file it started with (its copy in the sweep
+  # directory): `--resume` refuses a changed file, and experiments/ may have moved on (a new protocol).
+  exp="experiments/$name.yaml"
+  [ -f "$dir/sweep.json" ] && [ -f "$dir/experiment.yaml" ] && exp="$dir/experiment.yaml"
+  args=(sweep "$exp" --scale cpu --storage "$STORAGE" --max-concurrent 2)
   [ -f "$dir/sweep.json" ] && args+=(--resume)
   sources=()
   for other in $(reuses "$name"); do

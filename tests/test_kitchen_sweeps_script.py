@@ -13,6 +13,7 @@ FAKE_RAPS = """#!/usr/bin/env bash
 echo "$*" >> "$LOG"
 if [ "$1" = sweep ]; then
   name=$(basename "$2" .yaml)
+  [ "$name" = experiment ] && name=$(basename "$(dirname "$2")" -cpu)
   while [ $# -gt 0 ]; do [ "$1" = --storage ] && storage=$2; shift; done
   mkdir -p "$storage/$name-cpu" && echo '{}' > "$storage/$name-cpu/sweep.json"
 fi
@@ -62,6 +63,17 @@ def test_sweeps_continue_from_archives_reuse_earlier_sweeps_and_are_archived(tmp
         in reports
     )
     assert reports[-1].endswith(f"--out {tmp_path}/results/kitchen")  # the combined Kitchen report
+
+
+def test_a_sweep_goes_on_with_the_experiment_file_it_started_with(tmp_path):
+    storage = tmp_path / "storage"
+    archived = _archive(tmp_path, "kitchen/kitchen-single")
+    (archived / "experiment.yaml").write_text("name: kitchen-single\n")
+    proc, log = _run(tmp_path, str(storage), "kitchen-single")
+    assert proc.returncode == 0, proc.stderr
+    (sweep,) = [line for line in log if line.startswith("sweep ")]
+    assert sweep.startswith(f"sweep {storage}/kitchen-single-cpu/experiment.yaml --scale cpu")
+    assert "--resume" in sweep
 
 
 def test_archive_mode_reports_without_running_and_a_wrong_name_is_refused(tmp_path):
