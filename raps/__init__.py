@@ -98,11 +98,45 @@ def make(
         horizon=horizon,
         **kwargs,
     )
+    env.spec = _spec(
+        task,
+        control=control,
+        obs=obs,
+        image_size=image_size,
+        horizon=horizon,
+        robot=robot,
+        seed=seed,
+        **kwargs,
+    )
     env.reset(seed=seed)
     return env
 
 
+def _spec(task: str, **kwargs):
+    """The gymnasium spec of an env `raps.make(task, **kwargs)` built: its registered id with these
+    kwargs; `RapsEnv.spec` adds max_episode_steps (so `gymnasium.make(env.spec)` builds the same env,
+    under a TimeLimit at its own horizon, as gymnasium does for any spec with max_episode_steps)."""
+    from gymnasium.envs.registration import EnvSpec
+
+    return EnvSpec(
+        id=f"raps/{task}-v0",
+        entry_point="raps:make",
+        kwargs={"task": task, **kwargs},
+        disable_env_checker=True,
+    )
+
+
 def _register_gymnasium_ids() -> None:
+    """Register every task as "raps/<task>-v0" (entry point `raps.make`; make's keyword arguments,
+    control= and horizon= included, go to it).
+
+    The registered specs have max_episode_steps None on purpose: gymnasium.make wraps a TimeLimit at a
+    registered value whatever control= or horizon= it is given, so a registered 5 would cut a raw-action
+    episode (500 steps) at 5. The env truncates itself at its horizon and reports it in its spec instead:
+    `gymnasium.make(id, **kwargs).spec.max_episode_steps` is the horizon of that env (5 decisions for
+    single-task primitives, 15 multi-task, the suite's raw horizon for low-level controls, or the
+    horizon= given), with no TimeLimit in the wrapper stack. Passing max_episode_steps=N to
+    gymnasium.make adds gymnasium's TimeLimit at N as usual."""
     import gymnasium as gym
 
     for task_id in list_tasks():

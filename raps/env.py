@@ -23,12 +23,14 @@ equals itself. Reset infos are empty.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from raps.primitives import ActionCodec, Phase, build_specs, execute, run_phase
 from raps.render import FastRenderer
@@ -41,6 +43,7 @@ class RapsEnv(gym.Env):
     """See `raps.make` for the arguments."""
 
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 30}
+    _spec: EnvSpec | None = None
 
     def __init__(
         self,
@@ -120,6 +123,21 @@ class RapsEnv(gym.Env):
             if self.render_mode is not None
             else None
         )
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        """Gymnasium's spec of this env (set by `raps.make` and by `gymnasium.make`), whose
+        `max_episode_steps` is this env's own horizon: the step it truncates at, for the control and
+        horizon it was built with. `gymnasium.make` sets a spec without one (the ids are registered
+        without one: see `raps._register_gymnasium_ids`), so it is filled in here, and no TimeLimit
+        is wrapped around the env's own truncation."""
+        if self._spec is None:
+            return None
+        return dataclasses.replace(self._spec, max_episode_steps=self.horizon)
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = value
 
     # ---- public helpers of the contract ----------------------------------------------------------
     def encode_action(self, name: str, *args: float) -> np.ndarray:

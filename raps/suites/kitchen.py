@@ -24,9 +24,12 @@ FrankaKitchen-v1 the target integrates from the true joint positions, not a nois
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import importlib.util
+import io
 import os
+import sys
 from functools import cache
 from typing import NamedTuple
 
@@ -112,9 +115,36 @@ class Scene(NamedTuple):
     joint_velocity: JointVelocityScaling
 
 
+def _import_gymnasium_robotics():
+    """Import gymnasium_robotics without the notice that its `__init__` prints to stderr at every import
+    (farama_notifications' message on the Adroit hand tasks' rewards, tasks raps never builds). It is a
+    print, not a warning, so the import's stderr is captured and passed on without exactly that text:
+    anything else the import writes there (warnings included) still shows."""
+    if "gymnasium_robotics" in sys.modules:
+        return sys.modules["gymnasium_robotics"]
+    captured = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(captured):
+            import gymnasium_robotics
+    finally:
+        sys.stderr.write(_without_adroit_notice(captured.getvalue()))
+    return gymnasium_robotics
+
+
+def _without_adroit_notice(text: str) -> str:
+    try:
+        from farama_notifications import notifications
+    except ImportError:
+        return text
+    for notice in notifications.get("gymnasium_robotics", {}).values():
+        if "Adroit" in notice:
+            text = text.replace(f"{notice}\n", "")
+    return text
+
+
 @cache
 def _scene() -> Scene:
-    import gymnasium_robotics
+    gymnasium_robotics = _import_gymnasium_robotics()
     from gymnasium_robotics.envs.franka_kitchen import kitchen_env
 
     path = os.path.join(
