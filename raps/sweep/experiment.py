@@ -37,6 +37,7 @@ import itertools
 import json
 import re
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -201,15 +202,39 @@ def load(path: str | Path, scale: str) -> Experiment:
     except ImportError:
         raise ValueError("experiment files are YAML: pip install 'raps-rl[sweep]'") from None
 
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"experiment file {path} does not exist")
-    text = path.read_text()
+    path, text = read_experiment_file(path)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ValueError(f"{path} is not valid YAML: {e}") from None
     return parse(data, scale, source=text, where=str(path))
+
+
+def packaged_experiments() -> list[str]:
+    """Names of the experiment files that ship with raps (the repository's experiments/*.yaml)."""
+    folder = resources.files("raps") / "experiments"
+    if not folder.is_dir():
+        return []
+    return sorted(f.name.removesuffix(".yaml") for f in folder.iterdir() if f.name.endswith(".yaml"))
+
+
+def read_experiment_file(path: str | Path) -> tuple[str, str]:
+    """(where, text) of an experiment file: `path` if it is a file, else the file of that name that
+    ships with raps, given as its name (metaworld-six), its file name (metaworld-six.yaml) or its path
+    in the repository (experiments/metaworld-six.yaml), so that the repository's commands also run
+    from another directory with an installed wheel."""
+    given = Path(path)
+    if given.is_file():
+        return str(given), given.read_text()
+    name = given.name.removesuffix(".yaml")
+    packaged = packaged_experiments()
+    if given.parent in (Path("."), Path("experiments")) and name in packaged:
+        where = resources.files("raps") / "experiments" / f"{name}.yaml"
+        return f"{given} (the experiment file shipped with raps: {where})", where.read_text()
+    raise ValueError(
+        f"experiment file {given} does not exist; the experiment files that ship with raps, by name: "
+        f"{', '.join(packaged) or 'none'}"
+    )
 
 
 def _variants(variants: dict, grid: dict, base: dict, where: str) -> dict[str, dict[str, Any]]:
