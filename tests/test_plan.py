@@ -30,8 +30,11 @@ def _same(a, b) -> bool:
     return all(np.array_equal(x[0], y[0]) and x[1:] == y[1:] for x, y in zip(a, b, strict=True))
 
 
-def test_restore_then_rollout_equals_the_original():
-    env = raps.make(TASK, obs="state", seed=0, reward="dense")
+@pytest.mark.parametrize("task", [TASK, "kitchen-microwave"])
+def test_restore_then_rollout_equals_the_original(task):
+    if task.split("-")[0] not in raps.suites.available_suites():
+        pytest.skip(f"{task}'s suite is not installed")
+    env = raps.make(task, obs="state", seed=0)
     u = env.unwrapped
     actions = np.random.default_rng(3).uniform(-1, 1, (5, u.action_space.shape[0]))
     env.reset(seed=0)
