@@ -15,8 +15,8 @@ from raps.cli import COMMANDS, main
 DOCUMENTED_COMMANDS = ("train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report")
 DOCUMENTED_BENCHMARKS = (
     "overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput",
-    "robosuite-overhead", "robosuite-episode", "robosuite-scripted", "sweep-overhead", "skills-overhead",
-    "import-time", "all",
+    "reproducible-cost", "robosuite-overhead", "robosuite-episode", "robosuite-scripted", "sweep-overhead",
+    "skills-overhead", "import-time", "all",
 )  # fmt: skip
 
 
@@ -61,6 +61,7 @@ HELP_FLAGS = {
     ("bench", "stop-tolerance"): ["--task"],
     ("bench", "learning"): ["--minutes", "--seeds", "--reward", "--task", "--task-seed", "--train-args"],
     ("bench", "dreamer-throughput"): ["--obs", "--compare"],
+    ("bench", "reproducible-cost"): ["--repeats", "--block-seconds"],
     ("bench", "robosuite-overhead"): ["--task", "--robot"],
     ("bench", "robosuite-episode"): ["--task", "--robot"],
     ("bench", "robosuite-scripted"): ["--task", "--robot", "--seeds"],

@@ -182,6 +182,21 @@ class DreamerThroughput(Recorded):
 
 
 @dataclass
+class ReproducibleCost(Recorded):
+    repeats: int = 5
+    """Timed blocks per side and update kind (min and median over them)."""
+    block_seconds: float = 2.0
+    """Seconds a block runs at least (whole chunks of 10 SAC gradient steps, or Dreamer updates)."""
+
+    def run(self) -> None:
+        from raps.bench import reproducible_cost
+
+        _check_positive("repeats", self.repeats)
+        _check_positive("block-seconds", self.block_seconds)
+        reproducible_cost.run(repeats=self.repeats, block_seconds=self.block_seconds)
+
+
+@dataclass
 class RobosuiteOverhead(Recorded):
     task: str = "robosuite-lift"
     """Task id."""
@@ -292,6 +307,9 @@ BENCHMARKS: dict[str, Benchmark] = {
     ),
     "dreamer-throughput": Benchmark(
         DreamerThroughput, "Dreamer world-model updates: sequences/s and where an update's time goes"
+    ),
+    "reproducible-cost": Benchmark(
+        ReproducibleCost, "SAC and Dreamer update time with the reproducible-kernels mode on vs off"
     ),
     "robosuite-overhead": Benchmark(
         RobosuiteOverhead, "OSC iterations/s of a primitive env.step vs robosuite's own env.step loop"
