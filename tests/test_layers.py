@@ -16,6 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "raps"
 #: sweep -> cli. `scripted` (primitive solutions) and `progress` sit between the two.
 LAYERS: dict[str, int] = {
     "render": 0,
+    "machine": 0,  # the machine record and the reproducible mode: imports nothing of raps
     "arms": 1,
     "primitives": 2,
     "controls": 2,
