@@ -16,6 +16,7 @@ from raps.env import RapsEnv  # noqa: E402
 from raps.suites import (  # noqa: E402
     available_suites,
     check_control,
+    check_controller,
     check_robot,
     make_task,
     suite_tasks,
@@ -36,6 +37,8 @@ _ENV_OPTIONS = frozenset(
         "record_every",
     }
 )
+#: Options of the task itself (beside robot=), checked statically and given to its suite's Task.
+_TASK_OPTIONS = frozenset({"controller"})
 
 
 def list_tasks(suite: str | None = None) -> list[str]:
@@ -70,6 +73,8 @@ def make(
     obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
     horizon: decisions per episode; default 5 (multi-task 15) for primitives, else the suite's raw horizon.
     robot: the arm, for tasks that offer a choice (`info(task).robots`, the default first); else None.
+    controller: who computes the arm's torques, for tasks that offer a choice (robosuite: "lean", the
+        default, robosuite's OSC law on MuJoCo's functions, or "robosuite", its own controller); else None.
     seed: seeds the task (single-task mode: the fixed goal) and the env's generator.
     reward: "sparse" (default, as in the paper: 1.0 on a step with success, multi-task +1 per new
         subtask), "dense" (the suite's own shaped reward after each step, where it ships one) or
@@ -80,23 +85,25 @@ def make(
     """
     if not isinstance(seed, (int,)) or isinstance(seed, bool):
         raise ValueError(f"seed must be an int, got {seed!r}")
-    unknown = sorted(set(kwargs) - _ENV_OPTIONS)
+    unknown = sorted(set(kwargs) - _ENV_OPTIONS - _TASK_OPTIONS)
     if unknown:
         raise ValueError(
             f"unknown option(s) {unknown}; raps.make accepts control, obs, image_size, horizon, robot, "
-            f"seed and {sorted(_ENV_OPTIONS)}"
+            f"seed and {sorted(_ENV_OPTIONS | _TASK_OPTIONS)}"
         )
     # Static checks first (`raps.suites.info`: no simulation is built for a bad request).
     check_control(task, control)
     check_robot(task, robot)
+    check_controller(task, kwargs.get("controller"))
     task_kwargs = {} if robot is None else {"robot": robot}
+    task_kwargs.update({k: kwargs[k] for k in _TASK_OPTIONS if kwargs.get(k) is not None})
     env = RapsEnv(
         make_task(task, seed=seed, **task_kwargs),
         control=control,
         obs=obs,
         image_size=image_size,
         horizon=horizon,
-        **kwargs,
+        **{k: v for k, v in kwargs.items() if k not in _TASK_OPTIONS},
     )
     env.spec = _spec(
         task,

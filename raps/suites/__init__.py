@@ -115,6 +115,22 @@ def check_robot(task_id: str, robot: str | None) -> None:
         raise ValueError(f"unknown robot {robot!r} for {task_id}; allowed robots: {list(robots)}")
 
 
+def check_controller(task_id: str, controller: str | None) -> None:
+    """Raise a clear ValueError unless `controller` is None or an arm controller `task_id` offers."""
+    if controller is None:
+        return
+    offered = _registered(task_id)[1].controllers
+    if not offered:
+        suites = _suites_where(lambda task_type: task_type.controllers)
+        raise ValueError(
+            f"controller= applies to {', '.join(suites)} tasks only; {task_id} has one controller"
+        )
+    if controller not in offered:
+        raise ValueError(
+            f"unknown controller {controller!r} for {task_id}; allowed controllers: {list(offered)}"
+        )
+
+
 def task_rewards(task_id: str) -> tuple[str, ...]:
     """Reward modes a task offers, without building it."""
     return info(task_id).rewards
@@ -142,6 +158,7 @@ __all__ = [
     "TaskInfo",
     "available_suites",
     "check_control",
+    "check_controller",
     "check_reward",
     "check_robot",
     "info",

@@ -160,6 +160,8 @@ class Task:
     rewards: tuple[str, ...] = ("sparse",)
     #: Arms `robot=` may name, the default first; () where the suite has one fixed arm.
     robots: tuple[str, ...] = ()
+    #: Arm controllers `controller=` may name, the default first; () where the suite has one.
+    controllers: tuple[str, ...] = ()
     #: Whether the suite's arm turns the hand (rotation primitives, the 6-DOF dummy).
     turns_hand: bool = True
 

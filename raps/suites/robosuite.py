@@ -30,6 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.base import clip_to_workspace
+from raps.arms.lean_osc import LeanOscArm
 from raps.arms.osc import OscArm
 from raps.arms.osc_impedance import VariableImpedanceOscArm
 from raps.primitives import SHARED_PRIMITIVES
@@ -44,6 +45,10 @@ PRIMITIVES = (*SHARED_PRIMITIVES, "top_z_grasp")
 #: The single-arm robots (robosuite 1.5 ships no xArm6), the default first; all get the same
 #: primitives, with no per-robot code.
 ROBOTS = ("Panda", "XArm7", "Sawyer", "UR5e", "IIWA", "Jaco", "Kinova3")
+#: Who computes the arm's OSC torques (`controller=`): "lean" (`raps.arms.lean_osc`: robosuite's
+#: OSC_POSITION law on MuJoCo's functions, robosuite's model, grippers and success checks) or
+#: "robosuite" (robosuite's own controller objects, as its `env.step` runs them). The default first.
+CONTROLLERS = ("lean", "robosuite")
 #: Lift: robosuite's own `agentview` camera (the one its image observations use by default). Door: a free
 #: camera beside the door (agentview looks at the door edge-on, mostly at the robot's base).
 LIFT_CAMERA = CameraSpec(name="agentview")
@@ -221,6 +226,7 @@ class RobosuiteTask(Task):
 
     rewards = ("sparse", "dense")
     robots = ROBOTS
+    controllers = CONTROLLERS
     turns_hand = False  # OSC position control holds the hand's orientation
 
     @classmethod
@@ -235,15 +241,21 @@ class RobosuiteTask(Task):
             camera=spec.camera,
         )
 
-    def __init__(self, name: str, seed: int = 0, robot: str = ROBOTS[0]):
+    def __init__(self, name: str, seed: int = 0, robot: str = ROBOTS[0], controller: str = CONTROLLERS[0]):
         if name not in TASKS:
             raise ValueError(f"unknown robosuite task {name!r}; known: {task_names()}")
         if robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r} for robosuite tasks; allowed robots: {list(ROBOTS)}")
+        if controller not in CONTROLLERS:
+            allowed = list(CONTROLLERS)
+            raise ValueError(
+                f"unknown controller {controller!r} for robosuite tasks; allowed controllers: {allowed}"
+            )
         self.name, self.robot, self.spec = name, robot, TASKS[name]
+        self.controller = controller
         self.defaults = self.defaults_for(name)
         self._seed = seed
-        self._build(OscArm)
+        self._build(LeanOscArm if controller == "lean" else OscArm)
         self._object_state, n_obj, self._key = _OBJECT_STATE[name]
         self.raw_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (7 + n_obj,), np.float32)
@@ -262,7 +274,8 @@ class RobosuiteTask(Task):
 
     def vices_driver(self) -> VariableImpedanceOscArm:
         """Rebuilds robosuite's env with its OSC in variable-impedance mode, VICES's gain ranges as its
-        limits (robosuite's own controller runs VICES's law); the new arm is the driver."""
+        limits (robosuite's own controller runs VICES's law, whatever `controller=` says: the lean OSC
+        covers fixed impedance only); the new arm is the driver."""
         from raps.controls.vices import DAMPING_RATIO, STIFFNESS
 
         shaping = self.env.reward_shaping  # set by use_reward, before the control is chosen
