@@ -231,7 +231,7 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
 
     from raps.sweep.cost import dry_run_text
     from raps.sweep.experiment import load
-    from raps.sweep.runner import SweepOptions, check_storage, run_sweep
+    from raps.sweep.runner import STOPPED_EXIT_CODE, SweepOptions, check_storage, run_sweep
 
     check_storage(options.storage)  # on the text: Path("s3://b/x") would be the directory s3:/b/x
     if options.max_concurrent is not None:
@@ -264,6 +264,15 @@ def _sweep(options: Sweep, _args: Sequence[str]) -> int:
     )
     for tid, error in outcome.failed.items():
         print(f"  failed: {tid}: {error.strip().splitlines()[0] if error.strip() else ''}", file=sys.stderr)
+    if outcome.stopped:
+        resume = [options.file, "--scale", options.scale, "--storage", options.storage, "--resume"]
+        resume += ["--address", options.address] if options.address is not None else []
+        print(
+            f"raps sweep: stopped by SIGTERM (exit status {STOPPED_EXIT_CODE}); the unfinished trials "
+            f"continue from their last checkpoints with: {shlex.join(['raps', 'sweep', *map(str, resume)])}",
+            file=sys.stderr,
+        )
+        return STOPPED_EXIT_CODE
     return 0 if not outcome.failed and not outcome.unfinished else 1
 
 

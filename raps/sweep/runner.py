@@ -341,40 +341,88 @@ class _SigtermStop:
     every node through the shared storage), writes results.csv at once (the grace before a SIGKILL can
     be short), waits for the trials' raps train to checkpoint and exit, then ends Tune's experiment as
     Ctrl+C does (SIGINT: Tune saves its state, the stopped trials stay unfinished). A second SIGTERM
-    ends the driver at once (results.csv is written on the way out)."""
+    ends the driver at once (results.csv is written on the way out; each trial continues from its last
+    complete checkpoint). The handler stays in place until `restore`, after Ray is shut down, so that
+    a SIGTERM on the way out changes nothing but the exit status."""
 
     def __init__(self, directory: Path):
-        self.directory, self.requested, self._previous = directory, False, None
+        self.directory, self.requested, self.forced, self._previous = directory, False, False, None
+        self._fitting, self._stale = False, {}
+        self._lock = threading.Lock()  # `_fitting` against the stop's SIGINT
+        self.writing = threading.Lock()  # one results.csv writer at a time (they share a temporary file)
 
     def __enter__(self) -> _SigtermStop:
-        if threading.current_thread() is threading.main_thread():
+        # Lock files a trial of an earlier driver left (killed with it): no raps train of this one.
+        self._stale = {p: self._stamp(p) for p in self._locks()}
+        if self._previous is None and threading.current_thread() is threading.main_thread():
             self._previous = signal.signal(signal.SIGTERM, self._handler)
+        self._fitting = True
         return self
 
     def __exit__(self, *exc) -> None:
+        with self._lock:
+            self._fitting = False
+
+    def restore(self) -> None:
         if self._previous is not None:
             signal.signal(signal.SIGTERM, self._previous)
+            self._previous = None
+
+    def _locks(self) -> list[Path]:
+        return list((self.directory / "trials").glob(f"*/{trial_files.LOCK}"))
+
+    @staticmethod
+    def _stamp(path: Path):
+        try:
+            stat = path.stat()
+        except OSError:
+            return None
+        return stat.st_ino, stat.st_mtime_ns  # a new launch replaces the file (a new inode)
+
+    def _running(self) -> list[Path]:
+        """The lock files of this driver's trials whose raps train may still run: not left by an earlier
+        driver, and not of a process on this host that has exited (its trial's actor died with it)."""
+        here = socket.gethostname()
+        out = []
+        for p in self._locks():
+            lock = trial_files.read_json(p) if self._stale.get(p, -1) != self._stamp(p) else None
+            if not isinstance(lock, dict):
+                continue  # an earlier driver's, or gone since
+            pid = lock.get("pid")
+            if lock.get("host") == here and isinstance(pid, int) and pid > 0 and not trial_files._alive(pid):
+                continue
+            out.append(p)
+        return out
 
     def _handler(self, signum, frame) -> None:
-        if self.requested:
-            raise SystemExit(STOPPED_EXIT_CODE)
-        self.requested = True
-        os.write(2, b"raps sweep: SIGTERM: stopping the trials at their next checkpoint\n")
-        threading.Thread(target=self._stop, name="raps-sweep-stop", daemon=True).start()
+        if not self._fitting:  # Tune has returned: results.csv and the shutdown follow at once
+            self.requested = True
+            return
+        if not self.requested:
+            self.requested = True
+            os.write(2, b"raps sweep: SIGTERM: stopping the trials at their next checkpoint\n")
+            threading.Thread(target=self._stop, name="raps-sweep-stop", daemon=True).start()
+        elif not self.forced:
+            self.forced = True
+            os.write(2, b"raps sweep: second SIGTERM: stopping now, without waiting for the trials\n")
+            # Not SystemExit: raised inside a Ray wait, Ray turns it into SystemExit(1).
+            raise KeyboardInterrupt
 
     def _stop(self) -> None:
         from raps.sweep.results import write_results
 
         trial_files.request_stop(self.directory)
         try:
-            write_results(self.directory)
+            with self.writing:
+                write_results(self.directory)
         except Exception as e:  # the final write still comes; the stop must go on
             print(f"raps sweep: results.csv not written yet: {type(e).__name__}: {e}")
         deadline = time.monotonic() + STOP_WAIT_S
-        locks = self.directory / "trials"
-        while any(locks.glob(f"*/{trial_files.LOCK}")) and time.monotonic() < deadline:
+        while self._running() and time.monotonic() < deadline:
             time.sleep(0.2)
-        os.kill(os.getpid(), signal.SIGINT)
+        with self._lock:
+            if self._fitting and not self.forced:
+                os.kill(os.getpid(), signal.SIGINT)
 
 
 def _import_ray():
@@ -400,6 +448,7 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
         if not (Path(source) / "sweep.json").is_file():
             raise SweepError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
     cluster = connect(options)
+    stopper = _SigtermStop(directory)
     created = not directory.exists()
     try:
         if options.replace and directory.exists() and not options.resume:
@@ -419,17 +468,18 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
             for tid, source in reuse_finished(directory, trials, list(options.reuse)).items():
                 print(f"reused {source} as {tid}")
         (directory / trial_files.STOP).unlink(missing_ok=True)  # a resumed sweep's trials run again
-        stopper = _SigtermStop(directory)
         try:
             with stopper:
                 _fit(directory, exp, trials, options)
-        except KeyboardInterrupt:  # the stop's SIGINT, where Tune left Ctrl+C to Python
+        except KeyboardInterrupt:  # the stop's SIGINT (where Tune left Ctrl+C to Python), a second SIGTERM
             if not stopper.requested:
                 raise
         finally:
-            write_results(directory)
+            with stopper.writing:
+                write_results(directory)
     finally:
         ray.shutdown()
+        stopper.restore()
     outcome = _outcome(directory, trials)
     outcome.stopped = stopper.requested
     return outcome
