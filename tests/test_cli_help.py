@@ -12,7 +12,7 @@ from raps.bench.registry import BENCHMARKS
 from raps.cli import COMMANDS, main
 
 #: The commands and benchmarks the README documents; a new one is added here and to the README.
-DOCUMENTED_COMMANDS = ("train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report")
+DOCUMENTED_COMMANDS = ("train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report", "plan", "replay")
 DOCUMENTED_BENCHMARKS = (
     "overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput",
     "reproducible-cost", "robosuite-overhead", "robosuite-episode", "robosuite-scripted", "sweep-overhead",
@@ -55,6 +55,8 @@ HELP_FLAGS = {
     ("demo",): ["--out", "--seeds", "--video-size", "--record-every", "--train-steps"],
     ("sweep",): ["FILE", "--scale", "--address", "--max-concurrent", "--storage", "--resume", "--dry-run"],
     ("report",): ["SWEEP_DIR", "--out"],
+    ("plan",): ["TASK", "--task-seed", "--method", "--budget-rollouts", "--budget-seconds", "--workers"],
+    ("replay",): ["FILE", "--video"],
     ("bench", "overhead"): ["--task", "--success-check-every"],
     ("bench", "render"): ["--task"],
     ("bench", "episode"): ["--task"],
