@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "raps"
 #: Layer of each top-level part of the package, bottom first. A module may import its own layer and the
 #: layers below it. Library: render -> arms -> primitives / controls -> suites -> env -> the `raps` facade
 #: (make, list_tasks); application: runs -> agents -> train -> evaluate / analysis -> bench / demo /
-#: sweep -> cli. `scripted` (primitive solutions) and `progress` sit between the two.
+#: sweep -> cli. `scripted` (primitive solutions), `plan` (the planner) and `progress` sit between the two.
 LAYERS: dict[str, int] = {
     "render": 0,
     "machine": 0,  # the machine record and the reproducible mode: imports nothing of raps
@@ -25,6 +25,7 @@ LAYERS: dict[str, int] = {
     "raps": 5,  # the package's __init__: make(), list_tasks(), Gymnasium registration
     "scripted": 6,
     "progress": 6,
+    "plan": 6,  # the primitive-space planner (raps plan, raps replay): the facade, suites, snapshots
     "runs": 7,
     "agents": 8,
     "train": 9,
