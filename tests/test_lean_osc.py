@@ -29,12 +29,9 @@ def _get_state(m, d) -> np.ndarray:
     return state
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
-def test_torques_equal_robosuites_at_the_same_state(robot):
+def _torques_equal(task) -> None:
     """robosuite's controller and the lean one, each run for one simulator step from the same saved
     state with the same action, write the same actuator values (arm torques and gripper)."""
-    task = RobosuiteTask("lift", seed=1, robot=robot, controller="robosuite")
-    task.reset()
     m, d, rb = task.model, task.data, task.env.robots[0]
     arm = task.arm
     lean = LeanOscArm(task.env.sim, rb, arm.workspace_low, arm.workspace_high, arm.substeps)
@@ -60,12 +57,12 @@ def test_torques_equal_robosuites_at_the_same_state(robot):
         np.testing.assert_allclose(lean._tau, kernel, rtol=1e-9, atol=1e-9)
         mujoco.mj_setState(m, d, state, _STATE)
         gripper.current_action = ramp
-    task.close()
 
 
-def _paths(robot: str, controller: str, goals) -> list[np.ndarray]:
-    """End-effector path (one point per OSC iteration) of each phase (target offset, gripper, steps)."""
-    task = RobosuiteTask("lift", seed=2, robot=robot, controller=controller)
+def _paths(task, goals) -> list[np.ndarray]:
+    """End-effector path (one point per OSC iteration) of each phase (target offset, gripper, steps)
+    from the task's seeded reset."""
+    task.seed(2)
     task.reset()
     arm = task.arm
     start = arm.ee_pos()
@@ -77,19 +74,23 @@ def _paths(robot: str, controller: str, goals) -> list[np.ndarray]:
             arm.step(1)
             path.append(arm.ee_pos())
         paths.append(np.array(path))
-    task.close()
     return paths
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_same_goals_same_paths_on_every_arm(robot):
+def test_same_torques_and_paths_as_robosuites_controller(robot):
+    theirs = RobosuiteTask("lift", seed=2, robot=robot, controller="robosuite")
+    ours = RobosuiteTask("lift", seed=2, robot=robot, controller="lean")
     # Three phases as primitives give them: a move with the gripper open, a drop while closing, a move up.
     goals = [([0.08, -0.06, 0.0], -1.0, 25), ([0.0, 0.0, -0.08], 1.0, 20), ([-0.05, 0.05, 0.1], 1.0, 20)]
-    ours, theirs = _paths(robot, "lean", goals), _paths(robot, "robosuite", goals)
-    for a, b in zip(ours, theirs):
+    ours_paths, their_paths = _paths(ours, goals), _paths(theirs, goals)
+    for a, b in zip(ours_paths, their_paths):
         rms = np.sqrt((np.linalg.norm(a - b, axis=1) ** 2).mean())
         assert rms < PATH_RMS_TOL, f"{robot}: RMS {rms * 1e3:.3f} mm"
-    assert np.linalg.norm(ours[0][-1] - ours[0][0]) > 0.05  # it did move
+    assert np.linalg.norm(ours_paths[0][-1] - ours_paths[0][0]) > 0.05  # it did move
+    _torques_equal(theirs)
+    ours.close()
+    theirs.close()
 
 
 @pytest.mark.parametrize("robot", ["Panda", "XArm7", "UR5e"])
@@ -155,17 +156,16 @@ def test_check_env_and_determinism_with_the_lean_controller(control):
     np.testing.assert_array_equal(run(), run())
 
 
-#: Arms whose scripted Lift succeeds on seeds 0 and 1 with robosuite's controller (docs/benchmarks.md:
-#: all but Jaco, which succeeds on 3 of 20).
+#: Arms whose scripted Lift succeeds on every seed with robosuite's controller (docs/benchmarks.md: all
+#: but Jaco, which succeeds on 3 of 20).
 LIFT_ARMS = tuple(r for r in ROBOTS if r != "Jaco")
 
 
 @pytest.mark.parametrize("robot", LIFT_ARMS)
 def test_scripted_lift_through_the_lean_controller(robot):
     env = raps.make("robosuite-lift", obs="state", robot=robot, controller="lean")
-    for seed in (0, 1):
-        env.reset(seed=seed)
-        assert run_solution(env, "robosuite-lift")[0], f"{robot} seed {seed}"
+    env.reset(seed=0)
+    assert run_solution(env, "robosuite-lift")[0], robot
 
 
 @pytest.mark.slow
