@@ -7,6 +7,11 @@ Lift's controller at 40 Hz (robosuite's default is 20), Door's largest delta per
 (default 0.05), robosuite's initial-state randomization on (object placement and the robot's joint
 noise), `hard_reset=False` so that the MuJoCo model stays the same object across resets.
 
+Controller (`controller=`): "lean" (default) computes robosuite's OSC_POSITION torques itself from
+MuJoCo's functions (`raps.arms.lean_osc`: the same torques as robosuite's controller to 1e-9, several
+times robosuite's `env.step` speed) on robosuite's model, grippers and success checks; "robosuite"
+runs robosuite's own controller objects. VICES's variable impedance always runs on robosuite's.
+
 Seeding: robosuite draws every reset from one generator (`env.rng`), which its placement sampler and
 robots hold by reference. `seed()` re-seeds that generator in place, so `reset(seed=s)` gives the same
 initial state every time, and two envs built with the same seed are the same MDP step for step.
