@@ -225,13 +225,18 @@ class RobosuiteScripted(Recorded):
     """Arms, comma-separated (default: every arm)."""
     seeds: int = 20
     """Randomized seeds per arm and task."""
+    controller: str | None = None
+    """Arm controller: lean or robosuite (default: the suite's, lean)."""
 
     def run(self) -> None:
         from raps.bench import robosuite
+        from raps.suites.robosuite import CONTROLLERS
 
         _check_positive("seeds", self.seeds)
+        if self.controller is not None and self.controller not in CONTROLLERS:
+            raise ValueError(f"--controller {self.controller!r}: choose one of {list(CONTROLLERS)}")
         robots = tuple(r.strip() for r in self.robot.split(",")) if self.robot else None
-        robosuite.scripted(_task_list(self.task), robots, seeds=self.seeds)
+        robosuite.scripted(_task_list(self.task), robots, seeds=self.seeds, controller=self.controller)
 
 
 @dataclass
@@ -312,7 +317,8 @@ BENCHMARKS: dict[str, Benchmark] = {
         ReproducibleCost, "SAC and Dreamer update time with the reproducible-kernels mode on vs off"
     ),
     "robosuite-overhead": Benchmark(
-        RobosuiteOverhead, "OSC iterations/s of a primitive env.step vs robosuite's own env.step loop"
+        RobosuiteOverhead,
+        "OSC iterations/s of primitive env.steps (lean OSC, robosuite's controller) vs robosuite's env.step",
     ),
     "robosuite-episode": Benchmark(
         RobosuiteEpisode, "robosuite episode wall-clock from 64x64 pixels, primitives vs raw OSC actions"
