@@ -4,15 +4,16 @@ the suite configures it, computed from MuJoCo's own functions at MuJoCo's speed.
 robosuite's `env.step` spends most of an OSC iteration in its controller's Python (per simulator step:
 its state update, Jacobian and mass-matrix copies, three pseudo-inverses, its composite controller's
 bookkeeping and action-limit queries) rather than in MuJoCo (see `raps bench robosuite-overhead`).
-`LeanOscArm` runs the same law with a handful of preallocated array operations per simulator step:
+`LeanOscArm` runs the same law with two MuJoCo calls and one compiled function per simulator step:
 
 - per OSC iteration (the policy step): the goal position is the site's current position plus the scaled
   action (robosuite's "achieved" goal update in the world frame: the action clipped to the controller's
   input range and mapped linearly onto its output range, i.e. at most `output_max` metres per axis);
   the goal orientation is the site's current orientation (position-only OSC holds the orientation it
   has at each iteration); the gripper command goes through robosuite's own gripper model
-  (`format_action`, which ramps some grippers' commands) and gripper controller, whose actuator value
-  does not depend on the state and is held over the iteration, as robosuite's repeated calls give.
+  (`format_action`, which ramps some grippers' commands), then its GRIP controller's mapping onto the
+  actuators' range (from that controller's settings), a value that does not depend on the state and
+  is held over the iteration, as robosuite's per-step calls give.
 - per simulator step (`substeps` of them, between MuJoCo's `mj_step1` and `mj_step2` as robosuite's
   lite-physics loop does): with J the 6 x n site Jacobian of the arm's joints (`mj_jacSite`), M the arm
   block of the joint-space mass matrix (`mj_fullM`), v = (J_site - J_center) qvel the site's velocity
@@ -23,6 +24,12 @@ bookkeeping and action-limit queries) rather than in MuJoCo (see `raps bench rob
   N^T M (k (q0 - q) - 2 sqrt(k) qd) with k = 10, q0 the joints at robosuite's reset and
   N^T = I - J^T A^-1 J M^-1 (so N^T M g = M g - J^T A^-1 J g), clipped to the actuators' control range
   and written into robosuite's arm actuators.
+
+The per-step linear algebra (M's Cholesky factor, A, the three small solves, the torques) is one numba
+function (numba comes with robosuite), compiled on first use (a few seconds) and cached on disk; a
+numpy path with robosuite's pseudo-inverses runs without numba and where A is not positive definite.
+Measured: the same actuator values as robosuite's controller to ~1e-13 on all seven arms of the suite,
+~7x robosuite's `env.step` on Lift and Door (`raps bench robosuite-overhead`).
 
 The physics, the model, the grippers, the objects and `_check_success` stay robosuite's: only the
 arm's torques are computed here. The gains, ranges, joint and actuator indexes and the posture q0 are
