@@ -140,6 +140,9 @@ def test_what_it_does_not_cover_is_named():
     env.close()
     vices = raps.make("robosuite-lift", obs="state", control="vices")
     assert type(vices.unwrapped.arm).__name__ == "VariableImpedanceOscArm"
+    assert vices.unwrapped.task.controller == "robosuite"
+    with pytest.raises(NotCovered, match="does not cover VICES's variable impedance"):
+        raps.make("robosuite-lift", obs="state", control="vices", controller="lean")
 
 
 @pytest.mark.parametrize("control", ["primitives", "raw"])

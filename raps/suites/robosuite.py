@@ -246,11 +246,13 @@ class RobosuiteTask(Task):
             camera=spec.camera,
         )
 
-    def __init__(self, name: str, seed: int = 0, robot: str = ROBOTS[0], controller: str = CONTROLLERS[0]):
+    def __init__(self, name: str, seed: int = 0, robot: str = ROBOTS[0], controller: str | None = None):
         if name not in TASKS:
             raise ValueError(f"unknown robosuite task {name!r}; known: {task_names()}")
         if robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r} for robosuite tasks; allowed robots: {list(ROBOTS)}")
+        self._controller_named = controller is not None  # named by the caller, not the default
+        controller = CONTROLLERS[0] if controller is None else controller
         if controller not in CONTROLLERS:
             allowed = list(CONTROLLERS)
             raise ValueError(
@@ -279,15 +281,23 @@ class RobosuiteTask(Task):
 
     def vices_driver(self) -> VariableImpedanceOscArm:
         """Rebuilds robosuite's env with its OSC in variable-impedance mode, VICES's gain ranges as its
-        limits (robosuite's own controller runs VICES's law, whatever `controller=` says: the lean OSC
-        covers fixed impedance only); the new arm is the driver."""
+        limits (robosuite's own controller runs VICES's law: the lean OSC covers fixed impedance only,
+        so a `controller="lean"` named by the caller is refused); the new arm is the driver."""
+        from raps.arms.lean_osc import NotCovered
         from raps.controls.vices import DAMPING_RATIO, STIFFNESS
+
+        if self._controller_named and self.controller == "lean":
+            raise NotCovered(
+                "the lean OSC does not cover VICES's variable impedance (impedance_mode='variable'); "
+                "control='vices' runs on robosuite's controller: use controller='robosuite' or leave it unset"
+            )
 
         shaping = self.env.reward_shaping  # set by use_reward, before the control is chosen
         self.env.close()
         limits = {"kp_limits": [STIFFNESS.low, STIFFNESS.high]}
         limits["damping_ratio_limits"] = [DAMPING_RATIO.low, DAMPING_RATIO.high]
         self._build(VariableImpedanceOscArm, {"impedance_mode": "variable", **limits})
+        self.controller = "robosuite"
         self.env.reward_shaping = shaping
         self.seed(self._seed)
         return self.arm
