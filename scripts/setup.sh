@@ -20,7 +20,8 @@ python3 -m venv "$VENV"
 if ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
   "$VENV/bin/python" -m pip install -q "torch==2.13.0"
 fi
-# sweep: Ray Tune and PyYAML for `raps sweep` (experiment files on a local Ray or a cluster).
-"$VENV/bin/python" -m pip install -q -e ".[rl,kitchen,robosuite,sweep,dev]"
+# sweep: Ray Tune and PyYAML for `raps sweep` (experiment files on a local Ray or a cluster);
+# data: minari for `raps data` (offline datasets).
+"$VENV/bin/python" -m pip install -q -e ".[rl,kitchen,robosuite,sweep,data,dev]"
 # robosuite without its declared dependencies: its mink pin wants numpy<2 (see pyproject.toml).
 "$VENV/bin/python" -m pip install -q --no-deps "robosuite>=1.5,<1.6"
