@@ -353,6 +353,49 @@ def _replay(options: Replay, _args: Sequence[str]) -> int:
     return 0 if result.success else 1
 
 
+def _data_commands() -> Any:
+    """`raps data`'s subcommands (collect, check, info); minari is imported only when one runs."""
+    from raps.data.options import Check, Collect, Info
+
+    return Union[  # noqa: UP007
+        tuple(
+            Annotated[cls, tyro.conf.subcommand(name, description=(cls.__doc__ or "").split("\n")[0])]
+            for name, cls in (("collect", Collect), ("check", Check), ("info", Info))
+        )
+    ]
+
+
+def _data(options, _args: Sequence[str]) -> int:
+    import json
+
+    from raps.data import Check, Collect, check, collect, info
+
+    if isinstance(options, Collect):
+        for dataset_id, c in collect(options).items():
+            print(
+                f"wrote {dataset_id}: {c['episodes']} episodes, {c['steps']} steps, "
+                f"all targets completed in {c['success_share']:.2f} of episodes"
+            )
+        return 0
+    if isinstance(options, Check):
+        r = check(options)
+        for row in r["rows"]:
+            missing = "" if row["reproduced"] else "  (not reproduced)"
+            print(
+                f"  episode {row['episode']}: primitive run completed "
+                f"{row['primitive_completed'] or 'none'}, "
+                f"raw replay {row['replay_completed'] or 'none'}{missing}"
+            )
+        print(
+            f"{r['id']}: the raw replay reproduces the primitive run's subtasks in "
+            f"{r['reproduced_share']:.2f} of {r['episodes']} episodes; "
+            f"identical to the recorded raw episode in {r['same_as_recorded_share']:.2f}"
+        )
+        return 0
+    print(json.dumps(info(options), indent=1))
+    return 0
+
+
 def _train_config() -> type:
     from raps.train import TrainConfig  # torch-free: the config lives apart from the trainers
 
@@ -421,6 +464,11 @@ COMMANDS: dict[str, Command] = {
         _plan,
     ),
     "replay": Command("replay a plan file from reset (success, --video)", lambda: Replay, _replay),
+    "data": Command(
+        "offline datasets in Minari's format: collect (raw and primitive layouts), check (raw replay), info",
+        _data_commands,
+        _data,
+    ),
 }
 
 

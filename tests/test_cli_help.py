@@ -12,7 +12,9 @@ from raps.bench.registry import BENCHMARKS
 from raps.cli import COMMANDS, main
 
 #: The commands and benchmarks the README documents; a new one is added here and to the README.
-DOCUMENTED_COMMANDS = ("train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report", "plan", "replay")
+DOCUMENTED_COMMANDS = (
+    "train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report", "plan", "replay", "data",
+)  # fmt: skip
 DOCUMENTED_BENCHMARKS = (
     "overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput",
     "reproducible-cost", "robosuite-overhead", "robosuite-episode", "robosuite-scripted", "sweep-overhead",
@@ -57,6 +59,7 @@ HELP_FLAGS = {
     ("report",): ["SWEEP_DIR", "--out"],
     ("plan",): ["TASK", "--task-seed", "--method", "--budget-rollouts", "--budget-seconds", "--workers"],
     ("replay",): ["FILE", "--video"],
+    ("data",): ["collect", "check", "info"],
     ("bench", "overhead"): ["--task", "--success-check-every"],
     ("bench", "render"): ["--task"],
     ("bench", "episode"): ["--task"],
