@@ -109,3 +109,18 @@ def test_bad_input_names_value_and_allowed(tmp_path, capsys):
     assert "dataset 'raps/none-v0' is not in" in capsys.readouterr().err
     with pytest.raises(ValueError, match="is not a run directory"):
         collect(Collect(source="policy", policy=tmp_path, data_path=tmp_path))
+
+
+def test_policy_source(tmp_path):
+    from tiny_run import tiny
+
+    from raps.train import train
+
+    run = train(tiny(tmp_path / "run", "sac", "primitives", total=20))
+    cards = collect(Collect(source="policy", policy=run, episodes=1, data_path=tmp_path / "data"))
+    assert set(cards) == {
+        "raps/metaworld-drawer-close/policy-raw-v0",
+        "raps/metaworld-drawer-close/policy-primitives-v0",
+    }
+    prim = cards["raps/metaworld-drawer-close/policy-primitives-v0"]
+    assert prim["episodes"] == 1 and prim["steps"] == 5  # the run's horizon
