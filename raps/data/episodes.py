@@ -7,13 +7,15 @@ by at most `raw_translation` (m per axis) once per raw control period (40 simula
 Meta-World's frame skip there) and sets the gripper. A primitive covers up to 0.5 m in 300 steps, far
 faster than raw actions in [-1, 1] can follow, so the per-period mocap displacement of the primitive's
 own run is no valid raw action. Instead each decision is re-executed in a second env under
-control="raw" from the same start: every phase of the primitive (the executor's own `phase_targets`,
-computed from that env's state) becomes a mocap goal, and each raw period's action is the remaining
+control="raw" from the same start: every phase the primitive ran in the primitive env (the absolute
+end-effector target, hand orientation and gripper command its arm received, recorded at
+`start_phase`) becomes a mocap goal for this env's hand, and each raw period's action is the remaining
 mocap displacement divided by the raw scale, clipped to [-1, 1] (a speed-limited straight line to the
 goal), with the phase's gripper command as the gripper entry (both suites map it to the same finger
 controls as the executor does) and, in Kitchen, the remaining hand rotation (rotation vector divided by
 the raw rotation scale, clipped) as its rotation entries. A phase lasts at least as many periods as its
 step budget spans, and at least until the goal is reached plus the settle share (40%) of that budget.
+Absolute targets keep the raw run on the primitive run's waypoints where the two drift apart.
 So the raw layout is the same decision sequence run at the raw control's speed: the raw episode is
 longer than the primitive one and can end in another state (the check measures how often it completes
 the same subtasks).
