@@ -187,8 +187,13 @@ def config_from_json(data: dict) -> TrainConfig:
 def _reproducible(cfg: TrainConfig) -> bool:
     """Whether the run uses the reproducible mode: a resumed run as it started (its saved config.json,
     read without torch; a run saved before the mode ran without it), a new one as `cfg` says."""
-    run = Path(cfg.run_dir) if cfg.run_dir is not None else default_run_dir(cfg)
-    if cfg.resume and (run / "config.json").exists():
+    if not cfg.resume or not isinstance(cfg.run_dir, (str, Path, type(None))):
+        return cfg.reproducible  # a bad run_dir is refused by validate, which runs next
+    try:
+        run = Path(cfg.run_dir) if cfg.run_dir is not None else default_run_dir(cfg)
+    except (TypeError, ValueError, KeyError):
+        return cfg.reproducible
+    if (run / "config.json").exists():
         try:
             return bool(json.loads((run / "config.json").read_text())["config"].get("reproducible", False))
         except (OSError, ValueError, KeyError):

@@ -139,9 +139,13 @@ def test_documented_bench_flags_reach_the_benchmark(monkeypatch):
         },
     )
     assert main(["bench", "robosuite-scripted", "--task", "robosuite-door", "--robot", "XArm7"]) == 0
-    assert calls.pop() == ("scripted", (("robosuite-door",), ("XArm7",)), {"seeds": 20})
+    assert calls.pop() == ("scripted", (("robosuite-door",), ("XArm7",)), {"seeds": 20, "controller": None})
     assert main(["bench", "robosuite-scripted"]) == 0  # every arm on the default tasks
-    assert calls.pop() == ("scripted", (("robosuite-lift", "robosuite-door"), None), {"seeds": 20})
+    assert calls.pop() == (
+        "scripted",
+        (("robosuite-lift", "robosuite-door"), None),
+        {"seeds": 20, "controller": None},
+    )
 
 
 def test_a_flag_of_another_benchmark_is_rejected_before_anything_runs(monkeypatch, capsys):

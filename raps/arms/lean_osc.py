@@ -216,7 +216,8 @@ class LeanOscArm(OscArm):
             mujoco.mj_jacSite(m, d, jc[:3], jc[3:], self._center)
             np.subtract(jac, jc, out=self._vjac)
         mujoco.mj_fullM(m, self._mfull, self._qM)
-        if _kernel is None or not _kernel(*self._kernel_args):
+        kernel = _compiled()
+        if kernel is None or not kernel(*self._kernel_args):
             self._torques_numpy()
         self._ctrl[self._act] = self._tau
 
@@ -393,4 +394,12 @@ def _make_kernel():  # noqa: C901 - the kernel's dense loops, compiled as one fu
     return kernel
 
 
-_kernel = _make_kernel()
+_KERNEL: list = []
+
+
+def _compiled():
+    """The kernel, made at its first use: importing numba (and the scipy it loads) costs ~1 s, which
+    `import raps` and the torch-free configs must not pay."""
+    if not _KERNEL:
+        _KERNEL.append(_make_kernel())
+    return _KERNEL[0]
