@@ -198,6 +198,9 @@ def test_a_sweep_on_a_cluster_stopped_by_sigterm_resumes_to_the_uninterrupted_re
         cluster.shutdown()
 
 
+# Slow (~60 s on the Ray worker, the suite's critical path): the cluster test above covers the stop;
+# this one adds the second SIGTERM. Run with -m slow.
+@pytest.mark.slow
 def test_a_local_sweep_stopped_by_sigterm_and_a_second_one_resumes_to_the_uninterrupted_results(
     files, uninterrupted, tmp_path
 ):
