@@ -124,3 +124,17 @@ def test_policy_source(tmp_path):
     }
     prim = cards["raps/metaworld-drawer-close/policy-primitives-v0"]
     assert prim["episodes"] == 1 and prim["steps"] == 5  # the run's horizon
+
+
+def test_pixels_option(tmp_path):
+    collect(
+        Collect(
+            task="metaworld-drawer-close", episodes=1, layout="primitives", pixels=True, data_path=tmp_path
+        )
+    )
+    ds = minari.load_dataset("raps/metaworld-drawer-close/scripted-primitives-v0")
+    (episode,) = ds.iterate_episodes()
+    n = len(episode.actions) + 1
+    assert episode.observations["pixels"].shape == (n, 64, 64, 3)
+    assert episode.observations["pixels"].dtype == np.uint8
+    assert episode.observations["state"].shape == (n, 39)

@@ -156,6 +156,7 @@ def _episodes(o: Collect, layouts: tuple[str, ...]) -> Iterator[tuple[Episode, d
             layouts=layouts,
             noise_rng=rng,
             arg_noise=noise,
+            obs=_obs(o),
             **kwargs,
         )
         yield ep, {"task_seed": task_seed}
@@ -178,7 +179,7 @@ def _policy_episodes(o: Collect, layouts: tuple[str, ...]) -> Iterator[tuple[Epi
 
         def actions(env, latest):
             for _ in range(env.unwrapped.horizon):
-                yield act(latest[0])
+                yield act(latest[0]["state"] if isinstance(latest[0], dict) else latest[0])
 
         ep = run_episode(
             task,
@@ -191,8 +192,20 @@ def _policy_episodes(o: Collect, layouts: tuple[str, ...]) -> Iterator[tuple[Epi
             noise_rng=np.random.default_rng([seed, 29]),
             arg_noise=0.0,
             horizon=int(cfg.horizon or info(task).horizon("primitives")),
+            obs=_obs(o),
         )
         yield ep, {"task_seed": task_seed}
+
+
+def _obs(o: Collect) -> str:
+    return "both" if o.pixels else "state"
+
+
+def _stack_obs(obs: list):
+    if isinstance(obs[0], dict):
+        pixels = np.stack([x["pixels"] for x in obs])
+        return {"pixels": pixels, "state": _stack_obs([x["state"] for x in obs])}
+    return np.stack(obs).astype(np.float32)
 
 
 # ---- writing ---------------------------------------------------------------------------------------
@@ -228,7 +241,7 @@ def _buffer(ep: Episode, layout: str, index: int):
         id=index,
         seed=int(ep.seed),
         options=options,
-        observations=np.stack(obs).astype(np.float32),
+        observations=_stack_obs(obs),
         actions=np.stack(actions).astype(np.float32),
         rewards=list(map(float, rewards)),
         terminations=[False] * n,
@@ -261,11 +274,11 @@ def collect(o: Collect) -> dict[str, dict]:
         raise ValueError("the source produced no episode with a step")
     out = {}
     for layout, dataset_id in ids.items():
-        prim, raw = make_env(task, "primitives", facts[0]["task_seed"], 5), None
+        prim, raw = make_env(task, "primitives", facts[0]["task_seed"], 5, _obs(o)), None
         try:
             obs_space, prim_space = prim.observation_space, prim.action_space
             if layout == "raw":
-                raw = make_env(task, "raw", facts[0]["task_seed"], 5)
+                raw = make_env(task, "raw", facts[0]["task_seed"], 5, _obs(o))
                 action_space = raw.action_space
             else:
                 action_space = prim_space
@@ -304,7 +317,7 @@ def _metadata(o: Collect, task: str, layout: str, ids: dict, episodes: list[Epis
         "suite": task.split("-", 1)[0],
         "control": "raw" if layout == "raw" else "primitives",
         "layout": layout,
-        "obs": "state",
+        "obs": _obs(o),
         "source": o.source,
         "policy": None if o.policy is None else str(o.policy),
         "seeds": [int(ep.seed) for ep in episodes],
@@ -374,6 +387,10 @@ def info(o: Info) -> dict:
 
 
 # ---- the replay check ------------------------------------------------------------------------------
+def _state(obs):
+    return obs["state"] if isinstance(obs, dict) else obs
+
+
 def check(o: Check) -> dict:
     """Replay each episode's raw actions under control='raw' from its recorded start; an episode is
     reproduced when the replay completes the subtasks that its primitive episode completed."""
@@ -396,17 +413,19 @@ def check(o: Check) -> dict:
     for episode, em in list(zip(episodes, eps_meta))[: o.episodes]:
         opts = em["options"]
         targets = set(opts["targets"])
-        env = make_env(task, "raw", int(opts["task_seed"]), 10**7)
+        env = make_env(task, "raw", int(opts["task_seed"]), 10**7, meta.get("obs", "state"))
+        recorded = episode.observations
+        states = recorded["state"] if isinstance(recorded, dict) else recorded
         try:
             offset = opts.get("start_offset")
             reset = None if offset is None else {"start_offset": np.asarray(offset, dtype=np.float64)}
             obs, _ = env.reset(seed=int(em["seed"]), options=reset)
-            first_same = bool(np.allclose(obs, episode.observations[0], atol=1e-5))
+            first_same = bool(np.allclose(_state(obs), states[0], atol=1e-5))
             done: set[str] = set()
             for a in episode.actions:
                 obs, *_ = env.step(a)
                 done |= {n for n, m in zip(names, completed_mask(env, task)) if m and n in targets}
-            final_same = bool(np.allclose(obs, episode.observations[-1], atol=1e-4))
+            final_same = bool(np.allclose(_state(obs), states[-1], atol=1e-4))
         finally:
             env.close()
         wanted = set(opts["primitive_completed"])

@@ -105,10 +105,11 @@ def completed_mask(env, task: str) -> np.ndarray:
     return np.array(out, dtype=bool)
 
 
-def make_env(task: str, control: str, task_seed: int, horizon: int):
+def make_env(task: str, control: str, task_seed: int, horizon: int, obs: str = "state"):
+    """`obs`: "state", or "both" (a Dict of the 64x64 camera frame and the state)."""
     import raps
 
-    return raps.make(env_task(task), control=control, obs="state", seed=task_seed, horizon=horizon)
+    return raps.make(env_task(task), control=control, obs=obs, image_size=64, seed=task_seed, horizon=horizon)
 
 
 # ---- the raw re-execution ---------------------------------------------------------------------------
@@ -242,14 +243,15 @@ def run_episode(
     noise_rng: np.random.Generator,
     arg_noise: float,
     horizon: int = PRIMITIVE_HORIZON,
+    obs: str = "state",
 ) -> Episode:
     """Run one episode of decisions from `actions(env, obs)` (a generator of flat primitive actions that
     is resumed after each step) in the primitive env, and, where the raw layout is asked for, the same
     decisions as raw actions in a raw env from the same start."""
     ep = Episode(seed=seed, options=options)
     names = subtask_names(task)
-    prim = make_env(task, "primitives", task_seed, horizon)
-    raw = make_env(task, "raw", task_seed, 10**7) if "raw" in layouts else None
+    prim = make_env(task, "primitives", task_seed, horizon, obs)
+    raw = make_env(task, "raw", task_seed, 10**7, obs) if "raw" in layouts else None
     try:
         obs, _ = prim.reset(seed=seed, options=_reset_options(options))
         u = prim.unwrapped
@@ -268,7 +270,7 @@ def run_episode(
             start_phase(target_pos, target_quat, gripper_cmd, steps)
 
         u.arm.start_phase = recording_start_phase  # this env's arm only: the phases each primitive ran
-        latest = [obs]  # the policy source reads the latest observation here
+        latest = [obs]  # the policy source reads the latest observation (its state) here
         for action in actions(prim, latest):
             phases.clear()
             action = noisy(u, action, noise_rng, arg_noise)

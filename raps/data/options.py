@@ -42,6 +42,8 @@ class Collect:
     """Directory of plan files (--source plans; default: the committed Meta-World solutions)."""
     task_seed: int = 42
     """The task seed (placement) of scripted episodes (plans and policies carry their own)."""
+    pixels: bool = False
+    """Also record the 64x64 camera frame: observations become a Dict of pixels and state."""
 
 
 @dataclass
