@@ -6,6 +6,8 @@ import json
 import numpy as np
 import pytest
 
+import raps
+
 minari = pytest.importorskip("minari")
 
 from raps.cli import main  # noqa: E402
@@ -28,7 +30,7 @@ def test_kitchen_layouts_load_with_minari(kitchen):
     raw, prim = minari.load_dataset(raw_id), minari.load_dataset(prim_id)
     assert raw.total_episodes == prim.total_episodes == 2
     assert raw.action_space.shape == (7,)  # Kitchen's raw action: hand delta, rotation, gripper
-    assert prim.action_space.shape == prim.action_space.shape
+    assert prim.action_space.shape == raps.make("kitchen-microwave", obs="state").action_space.shape
     assert raw.observation_space.shape == prim.observation_space.shape
     # Several raw control periods per decision.
     assert raw.total_steps > 3 * prim.total_steps
@@ -77,7 +79,7 @@ def test_metaworld_scripted_replay_share(tmp_path, capsys):
     r = check(Check("raps/metaworld-drawer-close/scripted-raw-v0", data_path=tmp_path))
     assert r["reproduced_share"] >= 0.5
     prim = minari.load_dataset("raps/metaworld-drawer-close/scripted-primitives-v0")
-    assert prim.action_space.shape == (13 + 14,) or prim.action_space.shape[0] > 4
+    assert prim.action_space.shape == raps.make("metaworld-drawer-close", obs="state").action_space.shape
     assert minari.load_dataset("raps/metaworld-drawer-close/scripted-raw-v0").action_space.shape == (4,)
 
 
