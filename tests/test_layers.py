@@ -31,6 +31,7 @@ LAYERS: dict[str, int] = {
     "train": 9,
     "evaluate": 10,
     "analysis": 10,
+    "data": 10,  # offline datasets (raps data): suites, scripted, plans, a trained run's policy
     "bench": 11,
     "demo": 11,
     "sweep": 11,
