@@ -20,6 +20,7 @@ LAYERS: dict[str, int] = {
     "arms": 1,
     "primitives": 2,
     "controls": 2,
+    "priors": 2,  # behaviour priors (SPiRL, PARROT): torch and minari, loaded by the env for their controls
     "suites": 3,
     "env": 4,
     "raps": 5,  # the package's __init__: make(), list_tasks(), Gymnasium registration
