@@ -12,20 +12,34 @@ grid:
   control: [primitives, raw]
 max_failures: 1
 claims:
-  - claim: Primitives solve or make progress (best eval success > 0) on up to 43 of the 50 tasks
-    metric: best_success
+  # The figure's statements, as counts of tasks (`across: task`: each task weighs the share of its runs
+  # that did, the interval resamples tasks). Per run: progress = an evaluation after the first update
+  # succeeded; solved = late success >= 0.8 (the caption defines neither).
+  - claim: Primitives solve or make progress on many more tasks than raw actions
+    metric: progress
     left: {control: primitives}
     op: ">"
-    right: 0
-    holds: 43
-  - claim: Raw actions make no progress (best eval success 0) on most tasks
-    metric: best_success
+    right: {control: raw}
+    across: task
+  - claim: Raw actions struggle to make progress on most tasks (progress on fewer than half)
+    metric: progress
     left: {control: raw}
-    op: "<="
-    right: 0
-    holds: most
-  - claim: Primitives beat raw actions in best eval success on most tasks
-    metric: best_success
+    op: "<"
+    right: 0.5
+    across: task
+  - claim: Primitives solve or make progress on up to 43 of the 50 tasks (at least 86% of them)
+    metric: progress
+    left: {control: primitives}
+    op: ">="
+    right: 0.86
+    across: task
+  - claim: Primitives solve more tasks than raw actions (late success >= 0.8)
+    metric: solved
+    left: {control: primitives}
+    op: ">"
+    right: {control: raw}
+    across: task
+  - claim: Primitives beat raw actions in late success on most tasks (per task, seeds as runs)
     left: {control: primitives}
     op: ">"
     right: {control: raw}

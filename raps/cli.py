@@ -101,6 +101,9 @@ class Report:
     late_fraction: float = 0.2
     """The share of each run's budget whose evaluations make its late_success and held (the claims'
     default metric), in (0, 1]."""
+    ceiling: Path | None = None
+    """A directory of plan files (raps plan --save): the tasks the privileged planner solved, shown in
+    the per-task figure and table of a many-task sweep (e.g. docs/results/metaworld-50/plans)."""
 
 
 @dataclass
@@ -286,6 +289,9 @@ def _report(options: Report, _args: Sequence[str]) -> int:
     if len(options.sweep_dirs) > 1:
         from raps.sweep.combined import write_combined_report
 
+        if options.ceiling is not None:
+            raise ValueError("--ceiling goes with one sweep directory (a many-task sweep), not several")
+
         if options.out is None:
             raise ValueError("--out is needed with several sweep directories (their combined report)")
         report = write_combined_report(
@@ -300,7 +306,7 @@ def _report(options: Report, _args: Sequence[str]) -> int:
         out = out if out is not None else source / "report"
         source = archive_sweep(source, out)
         print(f"wrote {source}")
-    print(f"wrote {write_report(source, out, options.late_fraction)}")
+    print(f"wrote {write_report(source, out, options.late_fraction, options.ceiling)}")
     return 0
 
 

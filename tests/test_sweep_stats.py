@@ -190,3 +190,134 @@ def test_one_run_per_cell_is_never_decided():
     assert against_number.holds == "inconclusive"
     (three,) = evaluate_claims([BEAT], list(GRID), GRID, records)
     assert three.holds == "holds"
+
+
+def _many_tasks(success_of, tasks, seeds=(0,)) -> list[TrialRecord]:
+    out = []
+    for task in tasks:
+        for control in ("primitives", "raw"):
+            for seed in seeds:
+                record = _curve(success_of(task, control, seed))
+                record.id = f"{task}-{control}-{seed}"
+                record.params = {"task": task, "control": control, "seed": seed}
+                record.config = {**record.config, "config": {**record.config["config"], "task": task}}
+                out.append(record)
+    return out
+
+
+def test_progress_and_solved_count_only_trained_evaluations():
+    # A success before the first update is the untrained policy's: no progress.
+    assert trial_metrics(_curve([1.0] + [0.0] * 9))["progress"] == 0.0
+    late_luck = trial_metrics(_curve([0.0] * 5 + [0.2] + [0.0] * 4))
+    assert late_luck["progress"] == 1.0 and late_luck["trained_best_success"] == 0.2
+    assert late_luck["solved"] == 0.0
+    # The last fifth of 10,000 steps: the evaluations at 8,000, 9,000 and 10,000.
+    assert trial_metrics(_curve([0.0] * 7 + [0.8] * 3))["solved"] == 1.0
+    assert trial_metrics(_curve([0.0] * 7 + [0.8, 0.8, 0.6]))["solved"] == 0.0  # late mean 0.73
+
+
+def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
+    tasks = [f"t{i:02d}" for i in range(40)]
+
+    # Primitives make progress on 30 of 40 tasks, raw on 2: one seed each.
+    def curve(task, control, seed):
+        on = int(task[1:]) < (30 if control == "primitives" else 2)
+        return [0.0] * 5 + [0.4 if on else 0.0] * 5
+
+    records = _many_tasks(curve, tasks)
+    grid = {"task": tasks, "control": ["primitives", "raw"], "seed": [0]}
+    more = {"claim": "more", "metric": "progress", "left": {"control": "primitives"}, "op": ">",
+            "right": {"control": "raw"}, "across": "task"}  # fmt: skip
+    most_not = {"claim": "raw", "metric": "progress", "left": {"control": "raw"}, "op": "<", "right": 0.5,
+                "across": "task"}  # fmt: skip
+    up_to = {"claim": "43", "metric": "progress", "left": {"control": "primitives"}, "op": ">=",
+             "right": 0.95, "across": "task"}  # fmt: skip
+    r_more, r_raw, r_up = evaluate_claims([more, most_not, up_to], list(grid), grid, records)
+    assert r_more.holds == "holds" and "difference over 40 tasks 0.70" in r_more.statistic, r_more
+    assert "30.0 of 40 tasks" in r_more.statistic and "2.0 of 40 tasks" in r_more.statistic
+    assert r_raw.holds == "holds", r_raw
+    assert r_up.holds == "does not hold", r_up  # 0.75 with an interval below 0.95
+    assert r_more.runs == "40 vs 40 (40 tasks)" and len(r_more.details) == 40
+    # Equal arms: inconclusive or not holding, never holding.
+    same = _many_tasks(lambda t, c, s: [0.0] * 5 + [0.4 if int(t[1:]) % 2 else 0.0] * 5, tasks)
+    (r_same,) = evaluate_claims([more], list(grid), grid, same)
+    assert r_same.holds == "does not hold", r_same  # a certain tie: difference 0 [0, 0]
+    # A close call is inconclusive: 12 vs 9 tasks of 40.
+    close = _many_tasks(lambda t, c, s: [0.0] * 5 + [0.4 if int(t[1:]) < (12 if c == "primitives" else 9)
+                                                      else 0.0] * 5, tasks)  # fmt: skip
+    (r_close,) = evaluate_claims([more], list(grid), grid, close)
+    assert r_close.holds == "inconclusive", r_close
+    # Seeded: the same statistic twice.
+    assert evaluate_claims([more], list(grid), grid, close)[0].statistic == r_close.statistic
+
+
+def test_claims_across_tasks_are_checked():
+    from raps.sweep.experiment import parse
+
+    grid = {"task": ["metaworld-reach", "metaworld-push"], "control": ["primitives", "raw"]}
+    base = {
+        "name": "x",
+        "grid": grid,
+        "base": {"algo": "sac"},
+        "scales": {"cpu": {"base": {"total_steps": 100}}},
+    }
+    claim = {"claim": "c", "metric": "progress", "left": {"control": "primitives"}, "op": ">",
+             "right": {"control": "raw"}, "across": "task"}  # fmt: skip
+    parse({**base, "claims": [claim]}, "cpu")
+    for bad, message in (
+        ({"across": "seed"}, "across must be 'task'"),
+        ({"holds": "most"}, "do not apply to a claim across tasks"),
+        ({"left": {"control": "primitives", "task": "metaworld-reach"}}, "cannot pick a task"),
+        ({"metric": "progres"}, "unknown metric"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            parse({**base, "claims": [{**claim, **bad}]}, "cpu")
+
+
+def test_the_per_task_figure_and_the_planner_ceiling(tmp_path):
+    import json
+
+    from raps.sweep.ceiling import load_ceiling
+    from raps.sweep.figures import plot_task_counts, task_table
+
+    tasks = [f"metaworld-t{i:02d}" for i in range(10)]
+    records = _many_tasks(lambda t, c, s: [0.0] * 5 + [0.9 if c == "primitives" and t < "metaworld-t05"
+                                                       else 0.0] * 5, tasks)  # fmt: skip
+    sweep = {"name": "many", "scale": "cpu", "axes": ["task", "control", "seed"]}
+    table = task_table(sweep, records)
+    assert table["primitives"]["metaworld-t00"] == {
+        "runs": 1.0,
+        "late_success": 0.9,
+        "progress": 1.0,
+        "solved": 1.0,
+    }
+    plans = tmp_path / "plans"
+    plans.mkdir()
+    saved = (("a.json", "metaworld-t00", None, True), ("b.json", "metaworld-t07", 10, True))
+    saved += (("c.json", "metaworld-t08", None, False),)
+    for name, task, horizon, success in saved:
+        plan = {
+            "format": "raps-plan/1",
+            "task": task,
+            "task_seed": 42,
+            "success": success,
+            "env": {"horizon": horizon},
+        }
+        (plans / name).write_text(json.dumps(plan))
+    ceiling = load_ceiling(plans)
+    assert set(ceiling) == {("metaworld-t00", 42), ("metaworld-t07", 42)}
+    assert ceiling[("metaworld-t07", 42)].horizon == 10
+    path = plot_task_counts(
+        sweep, records, tmp_path, ceiling={"metaworld-t00": 5, "metaworld-t07": 10}, horizon=5
+    )
+    assert path.name == "tasks.png" and path.stat().st_size > 10_000
+    (tmp_path / "again").mkdir()
+    marks = {"metaworld-t00": 5, "metaworld-t07": 10}
+    again = plot_task_counts(sweep, records, tmp_path / "again", ceiling=marks, horizon=5)
+    assert again.read_bytes() == path.read_bytes()
+    assert plot_task_counts(sweep, records[:10], tmp_path) is None  # five tasks: no such figure
+    (plans / "bad.json").write_text("{}")
+    with pytest.raises(ValueError, match="not a plan file"):
+        load_ceiling(plans)
+    with pytest.raises(ValueError, match="not a directory"):
+        load_ceiling(tmp_path / "missing")

@@ -23,8 +23,17 @@ also gives the aggregates over all cells it compares (tasks x seeds): mean and I
 intervals and the overall probability of improvement. A group whose sides both never reached a
 threshold (time to it: inf) is not tested.
 
+Claims about how many tasks (`across: task`, the 50-task figure's "solve or make progress on N
+tasks"): each task's value is the mean of its runs' metric (for the 0/1 metrics progress and solved,
+the share of its runs that did), the statistic is the mean over tasks (left minus right for two sides,
+paired by task) with a 95% percentile bootstrap interval that resamples the tasks: the tasks are the
+sample, so a task with one run counts as one task (`holds` and MIN_RUNS do not apply); decided
+against the number on the right, or 0 for two sides.
+
 Metrics (per trial, see `raps.sweep.results.trial_metrics`): late_success (mean eval success over the
-last fifth of the budget), held (share of those evaluations at >= 0.5), late_return, final_success,
+last fifth of the budget), held (share of those evaluations at >= 0.5), trained_best_success (the best
+evaluation after the first update), progress (1 if that is above 0), solved (1 if late_success >=
+0.8), late_return, final_success,
 best_success, final_return, best_return, untrained_success,
 {env_steps,wall_time,cpu_time,updates}_to_{0.5,0.9}
 (from the running mean of 3 evaluations after the first update; inf if never reached),
@@ -48,9 +57,10 @@ import numpy as np
 from raps.sweep import fields, stats
 
 OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le, "~": None}
-CLAIM_KEYS = ("claim", "metric", "left", "op", "right", "tolerance", "over", "holds")
+CLAIM_KEYS = ("claim", "metric", "left", "op", "right", "tolerance", "over", "holds", "across")
 METRICS = (
     "late_success", "held", "late_return", "untrained_success", "late_evaluations",
+    "trained_best_success", "progress", "solved",
     "min_cpu_share", "mean_cpu_share",
     "final_success", "best_success", "final_return", "best_return",
     "final_env_steps", "final_wall_time", "final_cpu_time", "final_updates",
@@ -158,6 +168,9 @@ def check_claims(exp) -> None:
             if side not in claim:
                 raise ValueError(f"{where}: `{side}` is required")
             _check_side(claim[side], exp, f"{where}.{side}")
+        if "across" in claim:
+            _check_across(claim, exp, where)
+            continue
         over = _over(claim, exp.axes)
         if over is not None and over not in exp.grid:
             raise ValueError(f"{where}: over={over!r} is not a grid axis; axes: {exp.axes}")
@@ -165,6 +178,26 @@ def check_claims(exp) -> None:
         tolerance = claim.get("tolerance", 0.1)
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or tolerance < 0:
             raise ValueError(f"{where}: tolerance must be a number >= 0, got {tolerance!r}")
+
+
+def _check_across(claim: dict, exp, where: str) -> None:
+    if claim["across"] != "task":
+        raise ValueError(
+            f"{where}: across must be 'task' (a claim about how many tasks), got {claim['across']!r}"
+        )
+    if "task" not in exp.grid:
+        raise ValueError(f"{where}: across: task needs a task axis in the grid; axes: {exp.axes}")
+    clash = [k for k in ("over", "holds") if k in claim]
+    if clash:
+        raise ValueError(
+            f"{where}: {clash} do not apply to a claim across tasks (its statistic is the mean over tasks, "
+            "decided by its interval); remove them"
+        )
+    if any(isinstance(s, dict) and "task" in s for s in (claim["left"], claim["right"])):
+        raise ValueError(f"{where}: a claim across tasks cannot pick a task on a side")
+    tolerance = claim.get("tolerance", 0.1)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or tolerance < 0:
+        raise ValueError(f"{where}: tolerance must be a number >= 0, got {tolerance!r}")
 
 
 def _over(claim: dict, axes: list[str]) -> str | None:
@@ -302,6 +335,9 @@ def evaluate_claims(
     out = []
     for claim in claims:
         metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
+        if "across" in claim:
+            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done]))
+            continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
         )
@@ -384,4 +420,40 @@ def _verdict(claim, test, metric, over, holds, groups, counts, details, compared
     aggregates = _aggregates(left, right, seed, with_mean=bool(over) or isinstance(right, dict))
     if aggregates:
         statistic += f"; {aggregates}"
+    return ClaimResult(claim["claim"], test, statistic, runs, verdict, details)
+
+
+def _across_tasks(claim: dict, trials) -> ClaimResult:
+    """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
+    (left minus right, paired by task, for two sides), its interval from resampling the tasks."""
+    metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
+    left, _ = _values(claim["left"], metric, trials, {})
+    right = claim["right"]
+    two_sides = isinstance(right, dict)
+    if two_sides:
+        right, _ = _values(right, metric, trials, {})
+    tasks = sorted(t for t in left if not two_sides or t in right)
+    test = f"{_describe(claim['left'], metric)} {op} {_describe(claim['right'], metric)}"
+    test += (f" (within {claim.get('tolerance', 0.1):g})" if op == "~" else "") + ", mean over tasks"
+    if not tasks:
+        return ClaimResult(claim["claim"], test, "", "no finished trials", NOT_TESTED, [])
+    left_means = np.array([np.mean(left[t]) for t in tasks])
+    right_means = np.array([np.mean(right[t]) for t in tasks]) if two_sides else None
+    values = left_means - right_means if two_sides else left_means
+    target = 0.0 if two_sides else float(right)
+    iv = stats.task_interval(values, stats.seed_of(claim["claim"], "across"))
+    verdict = _decide(iv.low, iv.high, op, target, claim.get("tolerance", 0.1))
+    n = len(tasks)
+    statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}"
+    statistic += f"; left {left_means.mean():.2f} ({left_means.sum():.1f} of {n} tasks)"
+    if two_sides:
+        statistic += f", right {right_means.mean():.2f} ({right_means.sum():.1f} of {n} tasks)"
+    runs_left = sum(len(left[t]) for t in tasks)
+    runs = f"{runs_left} vs {sum(len(right[t]) for t in tasks)}" if two_sides else f"{runs_left}"
+    runs += f" ({n} tasks)"
+    details = [
+        f"{t}: left {np.mean(left[t]):.2f} ({len(left[t])} runs)"
+        + (f", right {np.mean(right[t]):.2f} ({len(right[t])} runs)" if two_sides else "")
+        for t in tasks
+    ]
     return ClaimResult(claim["claim"], test, statistic, runs, verdict, details)

@@ -565,3 +565,106 @@ def _plot_improvement(sweep, scores, arms, colors, out, late_fraction, title) ->
     return _save(
         plt, fig, out / "improvement.png", f"{title}\nP(X > Y): ties count half, averaged over tasks"
     )
+
+
+#: From this many tasks a report draws the per-task counts figure (the 50-task Meta-World figure).
+MANY_TASKS = 8
+
+
+def task_table(
+    sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Per arm and task: runs, mean late_success, and the shares of runs with progress and solved."""
+    panel, lines = layout(sweep)
+    fraction = tables.LATE_FRACTION if late_fraction is None else late_fraction
+    cells: dict[str, dict[str, list[dict]]] = {}
+    for r in records:
+        if r.status != "done" or not panel:
+            continue
+        m = tables.trial_metrics(r, fraction)
+        if "late_success" in m:
+            task = param_text(r.params.get(panel))
+            cells.setdefault(line_label(r.params, lines), {}).setdefault(task, []).append(m)
+    return {
+        arm: {
+            task: {
+                "runs": float(len(ms)),
+                "late_success": float(np.mean([m["late_success"] for m in ms])),
+                "progress": float(np.mean([m["progress"] for m in ms])),
+                "solved": float(np.mean([m["solved"] for m in ms])),
+            }
+            for task, ms in tasks.items()
+        }
+        for arm, tasks in cells.items()
+    }
+
+
+def count_text(cells: dict[str, dict[str, float]]) -> str:
+    """'solved 3, progress 12 of 50 tasks' (a task counts where any of its runs did)."""
+    solved = sum(c["solved"] > 0 for c in cells.values())
+    progress = sum(c["progress"] > 0 for c in cells.values())
+    return f"solved {solved}, progress {progress} of {len(cells)} tasks"
+
+
+def plot_task_counts(
+    sweep: dict,
+    records: list[TrialRecord],
+    out: Path,
+    late_fraction: float | None = None,
+    ceiling: dict[str, int] | None = None,
+    horizon: int | None = None,
+) -> Path | None:
+    """`tasks.png` for a sweep of many tasks: per task, each arm's mean late success (bars) and share
+    of runs that made progress (light bars behind), tasks sorted from the most solved; the legend
+    counts the tasks each arm solved or made progress on. `ceiling`: task -> decisions of the
+    planner's successful plan (a filled star where it fits `horizon`, an open one where it needed
+    more)."""
+    table = task_table(sweep, records, late_fraction)
+    tasks = sorted({t for cells in table.values() for t in cells})
+    if len(tasks) < MANY_TASKS:
+        return None
+    arms = [a for a in sorted(_by_line(records, layout(sweep)[1])) if a in table]
+    colors = _colors(sorted(_by_line(records, layout(sweep)[1])))
+    ceiling = ceiling or {}
+
+    def rank(task: str):
+        fits = task in ceiling and (horizon is None or ceiling[task] <= horizon)
+        best = [table[a].get(task, {}) for a in arms]
+        return (
+            -max((c.get("late_success", 0.0) for c in best), default=0.0),
+            -max((c.get("progress", 0.0) for c in best), default=0.0),
+            not fits,
+            task not in ceiling,
+            task,
+        )
+
+    tasks.sort(key=rank)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(8.0, 0.28 * len(tasks) * max(1, len(arms))), 4.6))
+    width = 0.8 / max(1, len(arms))
+    x = np.arange(len(tasks))
+    for j, arm in enumerate(arms):
+        cells = table[arm]
+        pos = x + (j - (len(arms) - 1) / 2) * width
+        progress = [cells.get(t, {}).get("progress", np.nan) for t in tasks]
+        late = [cells.get(t, {}).get("late_success", np.nan) for t in tasks]
+        ax.bar(pos, progress, width, color=colors[arm], alpha=0.3, linewidth=0)
+        ax.bar(pos, late, width, color=colors[arm], label=f"{arm}: {count_text(cells)}")
+    if ceiling:
+        fits = [i for i, t in enumerate(tasks) if t in ceiling and (horizon is None or ceiling[t] <= horizon)]
+        longer = [i for i, t in enumerate(tasks) if t in ceiling and i not in fits]
+        label = f"planner solves in {horizon} decisions ({len(fits)})" if horizon else "planner solves"
+        ax.plot(fits, [1.08] * len(fits), "k*", markersize=6, label=label)
+        if longer:
+            longest = max(ceiling[tasks[i]] for i in longer)
+            ax.plot(longer, [1.08] * len(longer), "k*", markersize=6, markerfacecolor="none",
+                    label=f"planner solves only with up to {longest} decisions ({len(longer)})")  # fmt: skip
+    ax.set_xticks(x)
+    ax.set_xticklabels([t.split("-", 1)[-1] for t in tasks], rotation=80, fontsize=6)
+    ax.set_xlim(-0.6, len(tasks) - 0.4)
+    ax.set_ylim(0, 1.15)
+    ax.set_ylabel("late success (bars); share of runs with progress (light)")
+    ax.legend(fontsize=7, loc="upper right")
+    title = f"{sweep['name']} ({sweep['scale']}): per task, sorted (solved: late success >= 0.8; progress: "
+    title += "a success after the first update)"
+    return _save(plt, fig, out / "tasks.png", title)

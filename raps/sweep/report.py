@@ -10,7 +10,16 @@ import shutil
 from pathlib import Path
 
 from raps.sweep import results as tables
-from raps.sweep.figures import plot_aggregates, plot_curves, plot_final_bars, plot_unique, plot_usage
+from raps.sweep.figures import (
+    count_text,
+    plot_aggregates,
+    plot_curves,
+    plot_final_bars,
+    plot_task_counts,
+    plot_unique,
+    plot_usage,
+    task_table,
+)
 from raps.sweep.results import TrialRecord
 
 
@@ -260,6 +269,13 @@ CLAIMS_NOTE = (
 )
 
 
+ACROSS_NOTE = (
+    " A claim *across tasks* is about how many tasks: each task's value is the share of its runs (the "
+    "mean of their metric), the statistic the mean over tasks (left minus right, paired by task), and its "
+    "interval resamples the tasks (a percentile bootstrap, seeded); a task with one run counts as one task."
+)
+
+
 def _claims_section(
     directory: Path, sweep: dict, records: list[TrialRecord], late_fraction: float
 ) -> list[str]:
@@ -270,8 +286,11 @@ def _claims_section(
     if not results:
         return out + [problem, ""]
     rows = [[r.claim, f"`{r.test}`", r.statistic, r.runs, f"**{r.holds}**"] for r in results]
+    experiment, _ = _experiment(directory, sweep)
+    across = experiment is not None and any("across" in c for c in experiment.claims)
+    note = CLAIMS_NOTE.format(reps=REPS) + (ACROSS_NOTE if across else "")
     out += [
-        f"At the `{sweep['scale']}` scale. " + CLAIMS_NOTE.format(reps=REPS),
+        f"At the `{sweep['scale']}` scale. " + note,
         "",
         *md_table(CLAIM_COLUMNS, rows),
     ]
@@ -408,15 +427,68 @@ def protocol_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     return out + [""]
 
 
-def write_report(directory: Path, out: Path | None = None, late_fraction: float | None = None) -> Path:
+def write_report(
+    directory: Path, out: Path | None = None, late_fraction: float | None = None, ceiling: Path | None = None
+) -> Path:
     """Figures, REPORT.md and a copy of summary.csv for a sweep directory, in `out` (results.csv /
     summary.csv are refreshed first). `late_fraction`: the share of each run's budget whose evaluations
-    make late_success and held (default `raps.sweep.results.LATE_FRACTION`)."""
-    return write_report_with_figures(directory, out, late_fraction)[0]
+    make late_success and held (default `raps.sweep.results.LATE_FRACTION`). `ceiling`: a directory of
+    plan files (`raps plan --save`) whose solved tasks the per-task figure and table show beside the
+    arms."""
+    return write_report_with_figures(directory, out, late_fraction, ceiling)[0]
+
+
+def _trial_config(record: TrialRecord) -> dict:
+    return record.config.get("config", record.config)
+
+
+def _ceiling_by_task(records: list[TrialRecord], ceiling: Path | None) -> tuple[dict[str, int], int | None]:
+    """task -> decisions of the planner's plan at the trials' task seed; and the trials' horizon."""
+    if ceiling is None:
+        return {}, None
+    from raps.sweep.ceiling import DEFAULT_HORIZON, load_ceiling
+
+    plans = load_ceiling(ceiling)
+    out, horizons = {}, set()
+    for r in records:
+        config = _trial_config(r)
+        task, task_seed = config.get("task"), config.get("task_seed")
+        horizons.add(config.get("horizon") or DEFAULT_HORIZON)
+        if task is not None and task_seed is not None and (task, int(task_seed)) in plans:
+            out[tables.param_text(r.params.get("task", task))] = plans[(task, int(task_seed))].horizon
+    return out, (horizons.pop() if len(horizons) == 1 else None)
+
+
+def _tasks_section(sweep, records, late_fraction, ceiling_dir, ceiling, horizon) -> list[str]:
+    """Counts of tasks each arm solved or made progress on (the 50-task figure's), and the planner's."""
+    table = task_table(sweep, records, late_fraction)
+    tasks = {t for cells in table.values() for t in cells}
+    if len(tasks) < 8:
+        return []
+    out = [
+        "## Tasks solved and with progress",
+        "",
+        "Per run: **solved** = late success >= 0.8; **progress** = some evaluation after the first "
+        "gradient update succeeded (success > 0). A task counts for an arm where any of its runs did; "
+        "the claims across tasks weigh each task by the share of its runs instead.",
+        "",
+    ]
+    rows = [[arm, str(len(cells)), count_text(cells)] for arm, cells in table.items()]
+    out += md_table(["arm", "tasks with finished runs", "tasks"], rows)
+    if ceiling_dir is not None:
+        fits = sum(1 for d in ceiling.values() if horizon is None or d <= horizon)
+        out += [
+            "",
+            f"Ceiling: the privileged planner (`raps plan`, plans in `{ceiling_dir}`) solves {fits} of "
+            f"these tasks within {f'{horizon} decisions' if horizon else 'the runs horizon'}"
+            + (f" and {len(ceiling) - fits} more only with longer plans" if len(ceiling) > fits else "")
+            + f" ({len(tasks)} tasks with finished runs).",
+        ]
+    return out + [""]
 
 
 def write_report_with_figures(
-    directory: Path, out: Path | None = None, late_fraction: float | None = None
+    directory: Path, out: Path | None = None, late_fraction: float | None = None, ceiling: Path | None = None
 ) -> tuple[Path, list[Path]]:
     """`write_report`, also returning the figures it drew (in the report's order)."""
     directory = Path(directory)
@@ -435,12 +507,16 @@ def write_report_with_figures(
     unique = plot_unique(sweep, records, out)
     figures += usage + ([unique] if unique else []) + [plot_final_bars(sweep, records, out)]
     figures += plot_aggregates(sweep, records, out, late_fraction)  # several tasks only
+    ceiling_tasks, horizon = _ceiling_by_task(records, ceiling)
+    counts = plot_task_counts(sweep, records, out, late_fraction, ceiling_tasks, horizon)  # many tasks
+    figures += [counts] if counts else []
     lines = [f"# Sweep {sweep['name']} ({sweep['scale']} scale)", ""]
     lines += reading_section(out)
     lines += (
         _failures_section(records)
         + _summary_section(sweep, records, late_fraction)
         + protocol_section(sweep, records)
+        + _tasks_section(sweep, records, late_fraction, ceiling, ceiling_tasks, horizon)
         + _claims_section(directory, sweep, records, late_fraction)
     )
     lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]

@@ -25,7 +25,7 @@ THRESHOLDS = (0.5, 0.9)
 #: Controls other than primitives: each of their actions reports the control's own name as its
 #: `primitive` (so a run logs e.g. `eval_usage_vices`), which is no primitive usage. The same as
 #: `raps.suites.base.CONTROLS` without "primitives" (a test keeps them equal; that module loads MuJoCo).
-LOW_LEVEL_CONTROLS = ("raw", "joint_velocity", "vices", "dmp")
+LOW_LEVEL_CONTROLS = ("raw", "joint_velocity", "vices", "dmp", "spirl", "parrot")
 #: The axes of time and experience a run logs; cpu_time (CPU seconds per CPU held) in runs since the
 #: CPU-time budget, the "time" of a sweep that a loaded machine cannot shrink.
 X_AXES = ("env_steps", "wall_time", "cpu_time", "updates")
@@ -142,6 +142,8 @@ LATE_FRACTION = 0.2
 #: Evaluations in the running mean that time/steps/updates to a threshold are read from.
 WINDOW = 3
 HELD_AT = 0.5
+#: A run "solves" its task when its late_success reaches this (the 50-task figure's definition).
+SOLVED_AT = 0.8
 #: summary.csv's late-window columns (mean and std over the replicates), before final and best success.
 SUMMARY_LATE = ("late_success", "held", "late_return", "untrained_success")
 
@@ -196,6 +198,12 @@ def _evaluation_metrics(record: TrialRecord, evals: list[dict], late_fraction: f
     untrained = [s for r, s in zip(evals, success) if not (_float(r.get("updates")) or 0) > 0]
     if untrained:
         out["untrained_success"] = sum(untrained) / len(untrained)
+    trained = [s for r, s in zip(evals, success) if (_float(r.get("updates")) or 0) > 0]
+    out["trained_best_success"] = max(trained, default=0.0)
+    # The 50-task figure's per-run definitions: progress = some evaluation after the first update
+    # succeeded at all; solved = late success at or above SOLVED_AT.
+    out["progress"] = float(out["trained_best_success"] > 0)
+    out["solved"] = float(out["late_success"] >= SOLVED_AT)
     returns = [_float(r.get("eval_return")) for r in evals]
     if returns[-1] is not None:
         out["final_return"] = returns[-1]
@@ -221,7 +229,9 @@ def trial_metrics(record: TrialRecord, late_fraction: float = LATE_FRACTION) -> 
     final_success is the last evaluation; late_success the mean over the evaluations in the last
     `late_fraction` of the budget, held the share of those at or above 0.5; untrained_success the mean
     of the evaluations before the first gradient update (the untrained policy, never counted as
-    reaching a threshold); {x}_to_{t}: see `_reached` (inf if never reached)."""
+    reaching a threshold); trained_best_success the best evaluation after the first update (0 if
+    none); progress 1 where that is above 0, solved 1 where late_success >= SOLVED_AT (else 0);
+    {x}_to_{t}: see `_reached` (inf if never reached)."""
     out: dict[str, float] = {}
     evals = [r for r in record.rows if _float(r.get("eval_success")) is not None]
     if evals:

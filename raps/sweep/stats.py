@@ -123,3 +123,21 @@ def difference(pairs: int, location=None):
             return float(np.mean([location(x) - location(y) for x, y in zip(left, right)]))
 
     return statistic
+
+
+def task_interval(values: np.ndarray, seed: int, reps: int = REPS) -> Interval:
+    """The mean of per-task values and its 95% percentile bootstrap interval over the tasks (each
+    resample draws the tasks again with replacement, from a generator seeded by `seed`): for claims
+    about how many tasks, where the tasks are the sample (rliable's task bootstrap, without the
+    within-task resampling that needs several runs per task)."""
+    values = np.asarray(values, dtype=float).ravel()
+    if values.size == 0:
+        raise ValueError("task_interval needs at least one task")
+    point = float(values.mean())
+    if values.size == 1:
+        return Interval(point, point, point)
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, values.size, size=(reps, values.size))].mean(axis=1)
+    alpha = (1.0 - CONFIDENCE) / 2
+    low, high = np.quantile(means, [alpha, 1.0 - alpha])
+    return Interval(point, min(float(low), point), max(float(high), point))
