@@ -35,6 +35,7 @@ _ENV_OPTIONS = frozenset(
         "render_mode",
         "render_size",
         "record_every",
+        "prior",
     }
 )
 #: Options of the task itself (beside robot=), checked statically and given to its suite's Task.
@@ -68,8 +69,9 @@ def make(
     `raps.suites.info(task)`; they are checked before anything is built.
 
     control: "primitives" (flat Box(-1, 1, (K + A,)) hybrid action), "raw" (the suite's native low-level
-        action), "vices" / "dmp" (the skill baselines) or "joint_velocity" (a scene's native joint-velocity
-        actuation, where the suite offers it).
+        action), "vices" / "dmp" (the skill baselines), "joint_velocity" (a scene's native joint-velocity
+        actuation, where the suite offers it) or "spirl" / "parrot" (a learned behaviour prior's latent
+        action over the raw control; needs prior=PATH, a directory written by `raps prior train`).
     obs: "pixels" (uint8 HxWx3), "state" (float32 vector) or "both" (Dict).
     horizon: decisions per episode; default 5 (multi-task 15) for primitives, else the suite's raw horizon.
     robot: the arm, for tasks that offer a choice (`info(task).robots`, the default first); else None.
@@ -80,6 +82,8 @@ def make(
         subtask), "dense" (the suite's own shaped reward after each step, where it ships one) or
         "progress" (tasks whose success is an object-goal distance: the sparse reward plus
         potential-based shaping on the hand-object and object-goal distances).
+    prior: control="spirl" / "parrot" only: the prior's directory (or a `raps.priors.BehaviourPrior`);
+        refused where it was trained on another suite, state size or raw action size.
     Other keyword arguments go to `RapsEnv`: reward, primitive_set, dummy ("3dof" | "6dof" | None),
     stop_tolerance, terminate_on_success, success_check_every, render_mode, render_size, record_every.
     """
@@ -95,6 +99,7 @@ def make(
     check_control(task, control)
     check_robot(task, robot)
     check_controller(task, kwargs.get("controller"))
+    _check_prior(task, control, kwargs.get("prior"))
     task_kwargs = {} if robot is None else {"robot": robot}
     task_kwargs.update({k: kwargs[k] for k in _TASK_OPTIONS if kwargs.get(k) is not None})
     env = RapsEnv(
@@ -117,6 +122,34 @@ def make(
     )
     env.reset(seed=seed)
     return env
+
+
+def _check_prior(task: str, control: str, prior) -> None:
+    """Before anything is built: a prior control has a prior, other controls none, and a prior directory
+    is one trained on the task's suite for this control (sizes are checked once the task is built)."""
+    from raps.controls.prior import PRIOR_CONTROLS
+
+    if control in PRIOR_CONTROLS and prior is None:
+        raise ValueError(
+            f"control={control!r} runs a learned behaviour prior: give prior=PATH, a directory written by "
+            f"`raps prior train --method {control}`"
+        )
+    if control not in PRIOR_CONTROLS and prior is not None:
+        raise ValueError(
+            f"prior= applies to control in {list(PRIOR_CONTROLS)} only; control={control!r} takes none"
+        )
+    if isinstance(prior, (str, os.PathLike)):
+        from raps.priors.base import read_info
+
+        info = read_info(prior)
+        suite = task.split("-", 1)[0]
+        wrong = []
+        if info.method != control:
+            wrong.append(f"it is a {info.method!r} prior, control={control!r} needs a {control!r} one")
+        if info.suite != suite:
+            wrong.append(f"it was trained on the {info.suite!r} suite, {task} is a {suite!r} task")
+        if wrong:
+            raise ValueError(f"prior {str(prior)!r} does not fit {task}: " + "; ".join(wrong))
 
 
 def _spec(task: str, **kwargs):

@@ -32,6 +32,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
+from raps.controls.prior import PRIOR_CONTROLS
 from raps.primitives import ActionCodec, Phase, build_specs, execute, run_phase
 from raps.render import FastRenderer
 from raps.suites.base import CONTROLS, REWARDS, LowLevelControl, Task
@@ -62,8 +63,10 @@ class RapsEnv(gym.Env):
         render_mode: str | None = None,
         render_size: int = 256,
         record_every: int = 10,
+        prior=None,
     ):
         _check_options(task, control, obs, reward, render_mode, horizon, stop_tolerance)
+        _check_prior_given(control, prior)
         _check_positive(
             image_size=image_size,
             success_check_every=success_check_every,
@@ -78,6 +81,8 @@ class RapsEnv(gym.Env):
         self.stop_tolerance, self.terminate_on_success = stop_tolerance, terminate_on_success
         self.success_check_every, self.record_every = int(success_check_every), int(record_every)
         self.render_mode, self.render_size = render_mode, int(render_size)
+        #: The behaviour prior of control="spirl" / "parrot" (None under other controls).
+        self.prior = _load_prior(task, control, prior) if control in PRIOR_CONTROLS else None
         self._set_up_actions(primitive_set, dummy, horizon)
         self._set_up_observations()
         self._frames: list[np.ndarray] = []
@@ -99,7 +104,12 @@ class RapsEnv(gym.Env):
             self._info_args_size = max(spec.num_args for spec in self.primitives)
         else:
             self.primitives, self.codec = [], None
-            self._low_level = task.use_low_level_control(self.control)
+            if self.prior is not None:
+                # A multi-task env records the subtasks complete after every raw period of a decision.
+                after = self._probe if task.subtasks else None
+                self._low_level = task.use_prior_control(self.prior, after_period=after)
+            else:
+                self._low_level = task.use_low_level_control(self.control)
             self.arm = task.arm  # a control may rebuild it (VICES on an OSC arm)
             self.action_space = self._low_level.action_space
             self.horizon = int(horizon or self._low_level.horizon)
@@ -338,6 +348,44 @@ def _check_options(task: Task, control, obs, reward, render_mode, horizon, stop_
         raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
     if stop_tolerance is not None and not (np.isfinite(stop_tolerance) and stop_tolerance > 0):
         raise ValueError(f"stop_tolerance must be None or a positive float, got {stop_tolerance!r}")
+
+
+def _check_prior_given(control: str, prior) -> None:
+    if control in PRIOR_CONTROLS and prior is None:
+        raise ValueError(
+            f"control={control!r} runs a learned behaviour prior: give prior=PATH, a directory written by "
+            f"`raps prior train --method {control}`"
+        )
+    if control not in PRIOR_CONTROLS and prior is not None:
+        raise ValueError(
+            f"prior= applies to control in {list(PRIOR_CONTROLS)} only; control={control!r} takes none"
+        )
+
+
+def _load_prior(task: Task, control: str, prior):
+    """The prior of a prior control: a directory (checked against the task from its prior.json before
+    torch loads the model) or a `BehaviourPrior` object (checked by its attributes)."""
+    from raps.priors.base import check_compatible, read_info
+
+    state_dim, action_dim = int(task.state_space.shape[0]), int(task.raw_action_space.shape[0])
+    if isinstance(prior, (str, bytes)) or hasattr(prior, "__fspath__"):
+        from raps.priors import load_prior
+
+        info = read_info(prior)
+        check_compatible(info, control=control, suite=task.suite, state_dim=state_dim, action_dim=action_dim)
+        prior = load_prior(prior)
+    missing = [
+        a
+        for a in ("method", "latent_dim", "latent_bound", "steps_per_decision", "state_dim", "action_dim")
+        if not hasattr(prior, a)
+    ]
+    if missing or not all(callable(getattr(prior, m, None)) for m in ("reset", "begin", "action")):
+        raise ValueError(
+            f"prior= must be a prior directory or a raps.priors.BehaviourPrior; {type(prior).__name__} "
+            f"lacks {missing or 'reset/begin/action'}"
+        )
+    check_compatible(prior, control=control, suite=task.suite, state_dim=state_dim, action_dim=action_dim)
+    return prior
 
 
 def _check_positive(**values) -> None:

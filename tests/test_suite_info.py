@@ -10,11 +10,19 @@ from raps.suites import TaskInfo, info
 
 TASKS = raps.list_tasks()
 #: Default horizons per control, per suite (README's task table): primitives, raw control periods,
-#: DMP decisions of 5 periods each.
+#: DMP decisions of 5 periods each, SPiRL skills of 10, PARROT latents of one.
 HORIZONS = {
-    "metaworld": {"primitives": 5, "raw": 500, "vices": 500, "dmp": 100},
-    "kitchen": {"primitives": 5, "raw": 280, "joint_velocity": 280, "vices": 280, "dmp": 56},
-    "robosuite": {"primitives": 5, "raw": 500, "vices": 500, "dmp": 100},
+    "metaworld": {"primitives": 5, "raw": 500, "vices": 500, "dmp": 100, "spirl": 50, "parrot": 500},
+    "kitchen": {
+        "primitives": 5,
+        "raw": 280,
+        "joint_velocity": 280,
+        "vices": 280,
+        "dmp": 56,
+        "spirl": 28,
+        "parrot": 280,
+    },
+    "robosuite": {"primitives": 5, "raw": 500, "vices": 500, "dmp": 100, "spirl": 50, "parrot": 500},
 }
 
 
@@ -79,14 +87,16 @@ def test_horizon_of_a_control_the_task_lacks():
         info("metaworld-nope")
 
 
+#: Controls that need a trained prior (prior=PATH): their built horizons are tested in tests/test_parrot.py.
+PRIOR_CONTROLS = ("spirl", "parrot")
 #: One task per suite and control (plus a multi-task, a goal-conditioned task and Door's own budgets).
 BUILT = [
-    *[("metaworld-drawer-close", c) for c in HORIZONS["metaworld"]],
+    *[("metaworld-drawer-close", c) for c in HORIZONS["metaworld"] if c not in PRIOR_CONTROLS],
     ("metaworld-sweep-into", "primitives"),
-    *[("kitchen-microwave", c) for c in HORIZONS["kitchen"]],
+    *[("kitchen-microwave", c) for c in HORIZONS["kitchen"] if c not in PRIOR_CONTROLS],
     ("kitchen-multitask-1", "primitives"),
     ("kitchen-multitask-2", "dmp"),
-    *[("robosuite-lift", c) for c in HORIZONS["robosuite"]],
+    *[("robosuite-lift", c) for c in HORIZONS["robosuite"] if c not in PRIOR_CONTROLS],
     ("robosuite-door", "primitives"),
 ]
 

@@ -1,5 +1,7 @@
 """The paper's skill baselines as low-level action spaces (control="vices" and control="dmp"), written
-once against the `Arm` interface (and, for VICES, an arm's `ImpedanceDriver`), like the primitives.
+once against the `Arm` interface (and, for VICES, an arm's `ImpedanceDriver`), like the primitives; and
+the learned behaviour priors' latent action spaces (control="spirl" and control="parrot", `PriorControl`
+over a task's raw control, see `raps.controls.prior`).
 
 Each control object has what `raps.suites.base.LowLevelControl` needs: `action_space`, `step(action)
 -> success`, `low_level_steps` per action, `horizon` and `reset()` (after every task reset).
@@ -11,6 +13,7 @@ from collections.abc import Callable
 
 from raps.arms.base import Arm
 from raps.controls.dmp import RAW_STEPS_PER_DECISION, Dmp, DmpControl, DmpLayout
+from raps.controls.prior import PRIOR_CONTROLS, PriorControl
 from raps.controls.vices import (
     DAMPING_RATIO,
     STIFFNESS,
@@ -77,6 +80,8 @@ __all__ = [
     "Dmp",
     "DmpControl",
     "DmpLayout",
+    "PRIOR_CONTROLS",
+    "PriorControl",
     "ImpedanceDriver",
     "VicesControl",
     "VicesLayout",

@@ -137,22 +137,22 @@ def read_info(path) -> PriorInfo:
     )
 
 
-def check_compatible(
-    info: PriorInfo, *, control: str, suite: str, state_dim: int, action_dim: int, task_id: str = ""
-) -> None:
-    """Raise a ValueError naming every difference between the prior and the task it is to drive."""
-    where = f" ({task_id})" if task_id else ""
+def check_compatible(prior, *, control: str, suite: str, state_dim: int, action_dim: int) -> None:
+    """Raise a ValueError naming every difference between a prior (a `PriorInfo`, or a
+    `BehaviourPrior` object: its `suite` is compared where it has one) and the task it is to drive."""
+    label = getattr(prior, "path", None) or type(prior).__name__
     wrong = []
-    if info.method != control:
-        wrong.append(f"it is a {info.method!r} prior, control={control!r} needs a {control!r} one")
-    if info.suite != suite:
-        wrong.append(f"it was trained on the {info.suite!r} suite, the task{where} is {suite!r}")
-    if info.state_dim != state_dim:
-        wrong.append(f"its state size is {info.state_dim}, the task's {state_dim}")
-    if info.action_dim != action_dim:
-        wrong.append(f"its raw action size is {info.action_dim}, the task's {action_dim}")
+    if prior.method != control:
+        wrong.append(f"it is a {prior.method!r} prior, control={control!r} needs a {control!r} one")
+    prior_suite = getattr(prior, "suite", None)
+    if prior_suite and prior_suite != suite:
+        wrong.append(f"it was trained on the {prior_suite!r} suite, the task is a {suite!r} one")
+    if int(prior.state_dim) != state_dim:
+        wrong.append(f"its state size is {prior.state_dim}, the task's {state_dim}")
+    if int(prior.action_dim) != action_dim:
+        wrong.append(f"its raw action size is {prior.action_dim}, the task's {action_dim}")
     if wrong:
-        raise ValueError(f"prior {str(info.path)!r} does not fit: " + "; ".join(wrong))
+        raise ValueError(f"prior {str(label)!r} does not fit this task: " + "; ".join(wrong))
 
 
 def decision_horizon(raw_horizon: int, steps_per_decision: int) -> int:

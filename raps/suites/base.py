@@ -15,12 +15,19 @@ import numpy as np
 from gymnasium import spaces
 
 from raps.arms.base import Arm
-from raps.controls import SKILL_CONTROLS, dmp_control, dmp_horizon, vices_control
+from raps.controls import (
+    PRIOR_CONTROLS,
+    SKILL_CONTROLS,
+    PriorControl,
+    dmp_control,
+    dmp_horizon,
+    vices_control,
+)
 from raps.primitives import PRIMITIVE_NAMES
 from raps.render import CameraSpec, GeometryDetail
 
 #: Every control mode; each task offers some of them (`Task.controls`).
-CONTROLS = ("primitives", "raw", "joint_velocity", *SKILL_CONTROLS)
+CONTROLS = ("primitives", "raw", "joint_velocity", *SKILL_CONTROLS, *PRIOR_CONTROLS)
 
 #: Low-level steps per primitive of the original code's mocap-driven suites (Meta-World, Kitchen; one
 #: mocap update + one `mj_step` each). Kitchen differs only in `grasp` (200 instead of 300).
@@ -135,8 +142,11 @@ class Task:
     """One task instance. Subclasses implement the hooks below."""
 
     #: Control modes the task offers; "primitives" works on every task through its `arm`, and so do
-    #: the skill baselines "vices" (given a `vices_driver`) and "dmp".
-    controls: tuple[str, ...] = ("primitives", "raw", *SKILL_CONTROLS)
+    #: the skill baselines "vices" (given a `vices_driver`) and "dmp"; the learned priors' controls
+    #: "spirl" and "parrot" run on the raw control (given prior=PATH, see `use_prior_control`).
+    controls: tuple[str, ...] = ("primitives", "raw", *SKILL_CONTROLS, *PRIOR_CONTROLS)
+    #: The suite's name, the prefix of its task ids (a prior records the suite it was trained on).
+    suite: str = ""
 
     defaults: SuiteDefaults
     model: mujoco.MjModel
@@ -188,10 +198,15 @@ class Task:
     @classmethod
     def horizon_for(cls, name: str, control: str) -> int:
         """Default episode length of task `name` under `control`: the primitive horizon, else one action
-        per raw control period of the raw episode (DMP: one decision per several periods)."""
+        per raw control period of the raw episode (DMP and the priors' controls: one decision per
+        several periods; a prior's own steps per decision decide when it is built)."""
+        from raps.priors.base import STEPS_PER_DECISION
+
         defaults = cls.defaults_for(name)
         if control == "primitives":
             return defaults.horizon
+        if control in PRIOR_CONTROLS:
+            return defaults.raw_horizon // STEPS_PER_DECISION[control]
         return dmp_horizon(defaults.raw_horizon) if control == "dmp" else defaults.raw_horizon
 
     @classmethod
@@ -273,12 +288,32 @@ class Task:
             return LowLevelControl(
                 skill.action_space, skill.step, skill.low_level_steps, skill.horizon, skill.reset
             )
+        if control in PRIOR_CONTROLS:
+            raise ValueError(f"control={control!r} runs a learned prior: build it with use_prior_control")
         if control != "raw":
             raise ValueError(
                 f"control={control!r} is not offered by this task; it offers {list(self.controls)}"
             )
         return LowLevelControl(
             self.raw_action_space, self.raw_step, self.raw_low_level_steps, self.defaults.raw_horizon
+        )
+
+    def use_prior_control(self, prior, after_period=None) -> LowLevelControl:
+        """control="spirl" / "parrot": `prior` (a `raps.priors.BehaviourPrior`, checked against this
+        task by the caller) over this task's raw control (`raps.controls.prior`); `after_period` is
+        called after every raw control period. `RapsEnv` calls this once, before the first reset."""
+        raw = self.use_low_level_control("raw")
+        self.skill = control = PriorControl(
+            prior,
+            raw_step=raw.step,
+            raw_space=raw.action_space,
+            raw_period=raw.low_level_steps,
+            raw_horizon=self.defaults.raw_horizon,
+            state=self.state,
+            after_period=after_period,
+        )
+        return LowLevelControl(
+            control.action_space, control.step, control.low_level_steps, control.horizon, control.reset
         )
 
     def _skill_control(self, control: str):

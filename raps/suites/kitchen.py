@@ -244,7 +244,8 @@ FRANKA_TORQUE = TorqueArmConfig(
 
 
 class KitchenTask(Task):
-    controls = ("primitives", "raw", "joint_velocity", "vices", "dmp")
+    controls = ("primitives", "raw", "joint_velocity", "vices", "dmp", "spirl", "parrot")
+    suite = "kitchen"
     raw_translation, raw_rotation = RAW_POS_SCALE, RAW_ROT_SCALE
 
     @classmethod

@@ -107,6 +107,7 @@ _GOAL_SUCCESS = {
 
 
 class MetaworldTask(Task):
+    suite = "metaworld"
     defaults = DEFAULTS
     rewards = ("sparse", "dense", "progress")
 

@@ -229,6 +229,7 @@ class RobosuiteTask(Task):
     """One robosuite task on one robot. Success is robosuite's own `_check_success` (Lift: cube more
     than 4 cm above the table; Door: hinge opened more than 0.3 rad)."""
 
+    suite = "robosuite"
     rewards = ("sparse", "dense")
     robots = ROBOTS
     controllers = CONTROLLERS
