@@ -402,6 +402,56 @@ def _data(options, _args: Sequence[str]) -> int:
     return 0
 
 
+def _prior_commands() -> Any:
+    """`raps prior`'s subcommands (train, info); torch is imported only when training runs."""
+    from raps.priors.options import Info, Train
+
+    return Union[  # noqa: UP007
+        tuple(
+            Annotated[cls, tyro.conf.subcommand(name, description=(cls.__doc__ or "").split("\n")[0])]
+            for name, cls in (("train", Train), ("info", Info))
+        )
+    ]
+
+
+def _prior(options, _args: Sequence[str]) -> int:
+    import json
+
+    from raps.priors import read_info, train_prior
+    from raps.priors.options import Train
+
+    if not isinstance(options, Train):
+        info = read_info(options.prior)
+        keys = ("method", "dataset", "state_dim", "action_dim", "latent_dim", "latent_bound")
+        keys += ("steps_per_decision", "steps_done", "seed", "held_out", "cost", "commit", "machine")
+        record = info.record
+        print(
+            json.dumps(
+                {k: record["dataset"]["id"] if k == "dataset" else record.get(k) for k in keys}, indent=1
+            )
+        )
+        return 0
+    if options.steps is not None and options.steps < 1:
+        raise ValueError(f"--steps must be a positive integer, got {options.steps}")
+    if options.seed is not None and options.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer, got {options.seed}")
+    result = train_prior(
+        options.method,
+        options.dataset,
+        options.out,
+        data_path=options.data_path,
+        steps=options.steps,
+        seed=options.seed,
+        resume=options.resume,
+    )
+    held = ", ".join(f"{k} {v:.4g}" for k, v in result.held_out.items())
+    print(
+        f"wrote {options.method} prior {result.out_dir}: {result.steps_done} steps, "
+        f"{result.cpu_seconds:.1f} CPU s ({result.wall_seconds:.1f} s wall); held out: {held}"
+    )
+    return 0
+
+
 def _train_config() -> type:
     from raps.train import TrainConfig  # torch-free: the config lives apart from the trainers
 
@@ -474,6 +524,11 @@ COMMANDS: dict[str, Command] = {
         "offline datasets in Minari's format: collect (raw and primitive layouts), check (raw replay), info",
         _data_commands,
         _data,
+    ),
+    "prior": Command(
+        "behaviour priors for control=spirl|parrot: train (SPiRL-CL or PARROT on a raw dataset), info",
+        _prior_commands,
+        _prior,
     ),
 }
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from raps import runs
 from raps.agents.common import make_env
-from raps.agents.config import DUMMIES, Derived, TrainConfig, primitive_names
+from raps.agents.config import DUMMIES, PRIOR_CONTROLS, Derived, TrainConfig, primitive_names
 from raps.agents.domains import check_domains
 from raps.agents.sb3.options import check_options
 from raps.runs import MetricsLog, stop
@@ -58,6 +58,7 @@ def validate(cfg: TrainConfig) -> None:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
     check_robot(cfg.task, cfg.robot)
+    _validate_prior(cfg)
     _validate_algo_sizes(cfg)
     _validate_primitives(cfg)
     check_options(cfg, horizon=lambda: derive(cfg).horizon)
@@ -66,6 +67,46 @@ def validate(cfg: TrainConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError("device='cuda' but no CUDA device is available; use --device cpu or auto")
+
+
+def _validate_prior(cfg: TrainConfig) -> None:
+    """prior: given for (and only for) the prior controls, a prior directory of that method trained on
+    the task's suite (sizes are checked when the env is built). Torch-free: reads prior.json."""
+    from raps.priors.base import read_info
+
+    if cfg.control in PRIOR_CONTROLS and cfg.prior is None:
+        raise ValueError(
+            f"control={cfg.control!r} runs a learned behaviour prior: give --prior DIR, a directory "
+            f"written by `raps prior train --method {cfg.control}`"
+        )
+    if cfg.control not in PRIOR_CONTROLS:
+        if cfg.prior is not None:
+            raise ValueError(
+                f"prior is for control in {list(PRIOR_CONTROLS)} only; control={cfg.control!r} takes none"
+            )
+        return
+    info = read_info(cfg.prior)
+    suite = cfg.task.split("-", 1)[0]
+    if info.method != cfg.control or info.suite != suite:
+        raise ValueError(
+            f"prior {str(cfg.prior)!r} is a {info.method!r} prior trained on the {info.suite!r} suite "
+            f"({info.dataset}); control={cfg.control!r} on {cfg.task} needs a {cfg.control!r} prior of "
+            f"the {suite!r} suite"
+        )
+
+
+def prior_record(cfg: TrainConfig) -> dict | None:
+    """config.json's record of the run's prior: its directory (as given and absolute) and the sha256 of
+    its prior.json (a resumed run refuses a prior that changed since)."""
+    if cfg.prior is None:
+        return None
+    from raps.priors.base import read_info
+
+    return {
+        "path": str(cfg.prior),
+        "absolute": str(Path(cfg.prior).resolve()),
+        "prior_json_sha256": read_info(cfg.prior).sha256,
+    }
 
 
 def _validate_primitives(cfg: TrainConfig) -> None:
@@ -145,6 +186,11 @@ def derive(cfg: TrainConfig) -> Derived:
     from raps.suites import info
 
     horizon = cfg.horizon or info(cfg.task).horizon(cfg.control)  # a static fact: no env is built
+    if cfg.horizon is None and cfg.control in PRIOR_CONTROLS and cfg.prior is not None:
+        from raps.priors.base import decision_horizon, read_info
+
+        # The prior's own steps per decision (prior.json, no torch) over the task's raw episode.
+        horizon = decision_horizon(info(cfg.task).horizon("raw"), read_info(cfg.prior).steps_per_decision)
     algo_gamma = {"sac": cfg.sac.gamma, "ppo": cfg.ppo.gamma}.get(cfg.algo)
     gamma = (
         algo_gamma
@@ -236,7 +282,18 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
         run = _run_dir(cfg)
         cfg = dataclasses.replace(cfg, run_dir=run, primitive_set=primitive_names(cfg))
     derived = derive(cfg)
-    (run / "config.json").write_text(json.dumps(runs.config_to_json(cfg, derived), indent=2))
+    record = runs.config_to_json(cfg, derived)
+    prior = prior_record(cfg)
+    if prior is not None:
+        saved_prior = saved.get("prior") if cfg.resume else None
+        if saved_prior and saved_prior["prior_json_sha256"] != prior["prior_json_sha256"]:
+            was, now = saved_prior["prior_json_sha256"][:12], prior["prior_json_sha256"][:12]
+            raise ValueError(
+                f"--resume: the prior {prior['path']!r} changed since the run started (the sha256 of its "
+                f"prior.json was {was}..., now {now}...)"
+            )
+        record["prior"] = prior
+    (run / "config.json").write_text(json.dumps(record, indent=2))
     machine.write_run_record(run, machine.enter_mode(mode, derived.device), resumed=cfg.resume)
     with stop.on_sigterm():  # SIGTERM: checkpoint at the next boundary, then Terminated (exit 143)
         if cfg.algo == "dreamer":

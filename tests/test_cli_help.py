@@ -13,7 +13,7 @@ from raps.cli import COMMANDS, main
 
 #: The commands and benchmarks the README documents; a new one is added here and to the README.
 DOCUMENTED_COMMANDS = (
-    "train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report", "plan", "replay", "data",
+    "train", "eval", "plot", "bench", "tasks", "demo", "sweep", "report", "plan", "replay", "data", "prior",
 )  # fmt: skip
 DOCUMENTED_BENCHMARKS = (
     "overhead", "render", "episode", "stop-tolerance", "learning", "dreamer-throughput",
@@ -60,6 +60,8 @@ HELP_FLAGS = {
     ("plan",): ["TASK", "--task-seed", "--method", "--budget-rollouts", "--budget-seconds", "--workers"],
     ("replay",): ["FILE", "--video"],
     ("data",): ["collect", "check", "info"],
+    ("prior",): ["train", "info"],
+    ("prior", "train"): ["--method", "--dataset", "--data-path", "--out", "--steps", "--seed", "--resume"],
     ("bench", "overhead"): ["--task", "--success-check-every"],
     ("bench", "render"): ["--task"],
     ("bench", "episode"): ["--task"],
@@ -79,6 +81,7 @@ HELP_FLAGS = {
 
 def test_every_command_and_benchmark_has_a_help_case():
     expected = {(c,) for c in COMMANDS if c != "bench"} | {("bench", b) for b in BENCHMARKS}
+    expected |= {("prior", "train")}
     assert set(HELP_FLAGS) == expected
 
 

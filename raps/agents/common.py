@@ -70,11 +70,17 @@ def primitive_kwargs(cfg: TrainConfig) -> dict:
     return {"primitive_set": primitive_names(cfg), "dummy": DUMMIES[cfg.dummy]}
 
 
+def prior_kwargs(cfg: TrainConfig) -> dict:
+    """The `raps.make` option of a prior control (its prior directory; none for other controls)."""
+    prior = getattr(cfg, "prior", None)
+    return {} if prior is None else {"prior": str(prior)}
+
+
 def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
     """The training/eval environment a config describes (`env_kwargs` may override the robot)."""
     import raps
 
-    env_kwargs = {"robot": cfg.robot, **primitive_kwargs(cfg), **env_kwargs}
+    env_kwargs = {"robot": cfg.robot, **primitive_kwargs(cfg), **prior_kwargs(cfg), **env_kwargs}
     return raps.make(
         cfg.task,
         control=cfg.control,

@@ -12,7 +12,9 @@ from raps.agents.dreamer.config import DreamerConfig
 from raps.agents.sb3.config import PPOConfig, SACConfig
 
 ALGOS = ("dreamer", "sac", "ppo")
-CONTROLS = ("primitives", "raw", "joint_velocity", "vices", "dmp")
+CONTROLS = ("primitives", "raw", "joint_velocity", "vices", "dmp", "spirl", "parrot")
+#: Controls driven by a learned behaviour prior (TrainConfig.prior).
+PRIOR_CONTROLS = ("spirl", "parrot")
 OBSERVATIONS = ("pixels", "state")
 #: TrainConfig.dummy -> raps.make's `dummy`.
 DUMMIES = {"3dof": "3dof", "6dof": "6dof", "none": None}
@@ -27,9 +29,14 @@ class TrainConfig:
     robot: str | None = None
     """robosuite tasks: the arm (default Panda); other suites take None."""
     algo: Literal["dreamer", "sac", "ppo"] = "sac"
-    control: Literal["primitives", "raw", "joint_velocity", "vices", "dmp"] = "primitives"
+    control: Literal["primitives", "raw", "joint_velocity", "vices", "dmp", "spirl", "parrot"] = "primitives"
     """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only); vices, dmp: the
-    paper's skill baselines (variable impedance control, NDP-style DMPs), plain Box actions like raw."""
+    paper's skill baselines (variable impedance control, NDP-style DMPs), plain Box actions like raw;
+    spirl, parrot: a learned behaviour prior's latent actions over the raw control (need --prior)."""
+    prior: str | None = None
+    """control spirl / parrot: the prior's directory (written by raps prior train --method spirl|parrot,
+    trained on the task's suite); config.json records it and the hash of its prior.json. Other
+    controls: None."""
     obs: Literal["pixels", "state"] = "state"
     reward: Literal["sparse", "dense", "progress"] = "sparse"
     """sparse: success only, as in the paper; dense: the suite's shaped reward (Meta-World, robosuite);

@@ -194,6 +194,7 @@ TRAIN: dict[str, Domain] = {
     "robot": Rule("an arm name or None (the suite's default)", lambda v: v is None or _text(v)),
     "algo": Choice(ALGOS),
     "control": Choice(CONTROLS),
+    "prior": Rule("a prior directory (raps prior train --out DIR) or None", _path),
     "obs": Choice(OBSERVATIONS),
     "reward": Choice(("sparse", "dense", "progress")),
     "start_noise": Real(0, 0.5, what="between 0 and 0.5 (m)"),

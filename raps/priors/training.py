@@ -194,7 +194,7 @@ def fit(
             step += 1
             if step % config.log_every == 0:
                 for key, value in out.items():
-                    writer.add_scalar(f"train/{key}", float(value), step)
+                    writer.add_scalar(f"train/{key}", float(torch.as_tensor(value).detach()), step)
             if step % config.eval_every == 0:
                 held = _evaluate(model, evaluate)
                 for key, value in held.items():
