@@ -27,6 +27,8 @@ def test_each_side_gets_its_own_environment():
     assert not {"ATEN_CPU_CAPABILITY", "MKL_CBWR", "ONEDNN_MAX_CPU_ISA"} & set(one)
     default = reproducible_cost.side_environment(False, None, base)
     assert not set(machine.PINNED) & set(default) and default["PATH"] == "/bin"
+    compatible = reproducible_cost.side_environment(True, 1, base, mkl_branch="COMPATIBLE")
+    assert compatible["MKL_CBWR"] == "COMPATIBLE" and compatible["ATEN_CPU_CAPABILITY"] == "avx2"
 
 
 @pytest.mark.skipif(machine.unsupported() is not None, reason=f"reproducible mode: {machine.unsupported()}")
@@ -34,12 +36,13 @@ def test_tiny_run_times_every_side_and_records_the_ratios(tmp_path):
     record = tmp_path / "bench.md"
     with recording(record):
         result = reproducible_cost.run(repeats=2, block_seconds=0.01, sizes=TINY)
-    sides = [name for name, _, _ in reproducible_cost.SIDES]
+    sides = [side[0] for side in reproducible_cost.SIDES]
     for what in ("sac", "dreamer"):
         assert list(result[what]) == sides
         assert all(0 < low <= mid for low, mid in result[what].values())
         assert all(n[what] >= 2 * {"sac": 2, "dreamer": 1}[what] for n in result["updates"].values())
-    on, one, default = (result["sides"][s] for s in sides)
+    on, one, default, compatible = (result["sides"][s] for s in sides)
+    assert compatible["in_effect"] and compatible["mkl_branch"] == "COMPATIBLE"
     assert on["in_effect"] and on["deterministic"] and on["cpu_capability"] == "AVX2"
     assert on["threads"] == one["threads"] == 1 and not one["in_effect"] and not one["deterministic"]
     assert not default["requested"] and on["dreamer"].startswith("2 x 6, hidden 8")
@@ -47,6 +50,7 @@ def test_tiny_run_times_every_side_and_records_the_ratios(tmp_path):
     assert "### Reproducible-kernels mode: cost per update (on vs off)" in text
     assert "`raps bench reproducible-cost --repeats 2 --block-seconds 0.01`" in text
     assert "| SAC gradient step |" in text and "| Dreamer update |" in text
+    assert "COMPATIBLE / on (median; min)" in text
     assert "on: torch" in text and "mode in effect" in text and "off, 1 thread: torch" in text
 
 

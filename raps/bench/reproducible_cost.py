@@ -5,9 +5,11 @@ The mode's environment is read once when torch loads, so each side runs in its o
 worker, `python -m raps.bench.reproducible_cost --worker`): "on" with `raps.machine.mode_environment()`
 and `enter_mode` (one thread, deterministic algorithms), "off, 1 thread" without the kernel pins but
 with the same one thread (the mode's kernels against the machine's own, thread for thread), and "off,
-default threads" without any of it (what `raps train --no-reproducible` runs by hand). The workers are
-started together, build their learners and warm up, then time blocks of updates in turn, A/B/C then
-C/B/A, so that a shared CPU's load drifts onto every side alike; min and median over the blocks of the
+default threads" without any of it (what `raps train --no-reproducible` runs by hand), and "on,
+MKL_CBWR=COMPATIBLE", the mode with MKL's one branch promised equal across CPU vendors (set by hand
+before `raps train`: what exactness between AMD and Intel machines would cost). The workers are
+started together, build their learners and warm up, then time blocks of updates in turn, A/B/C/D then
+D/C/B/A, so that a shared CPU's load drifts onto every side alike; min and median over the blocks of the
 time per update. A block runs whole chunks (`Sizes.sac_chunk` SAC gradient steps, one Dreamer update)
 until its seconds are up, so that a slow side (two threads on a loaded machine) costs seconds, not
 minutes.
@@ -52,19 +54,31 @@ class Sizes:
     """DreamerConfig fields other than its defaults (e.g. tiny sizes for a test)."""
 
 
-#: Sides: (name, whether the mode is on, threads: 1, or None for torch's default).
-SIDES = (("on", True, 1), ("off, 1 thread", False, 1), ("off, default threads", False, None))
+#: Sides: (name, whether the mode is on, threads: 1, or None for torch's default, MKL's CNR branch set
+#: by hand before the mode: None for the mode's own). "on, COMPATIBLE" is the mode with the one MKL
+#: branch promised equal across CPU vendors (the mode keeps a branch the user set).
+SIDES = (
+    ("on", True, 1, None),
+    ("off, 1 thread", False, 1, None),
+    ("off, default threads", False, None, None),
+    ("on, MKL_CBWR=COMPATIBLE", True, 1, "COMPATIBLE"),
+)
 
 
-def side_environment(mode: bool, threads: int | None, base: dict | None = None) -> dict:
-    """A worker's environment: the mode's (`mode_environment`), or `base` without any of the mode's
-    variables, with OMP/MKL_NUM_THREADS = `threads` where given."""
+def side_environment(
+    mode: bool, threads: int | None, base: dict | None = None, mkl_branch: str | None = None
+) -> dict:
+    """A worker's environment: the mode's (`mode_environment`, with MKL's branch `mkl_branch` where
+    given), or `base` without any of the mode's variables, with OMP/MKL_NUM_THREADS = `threads` where
+    given."""
     from raps.machine import PINNED, mode_environment
 
     env = dict(os.environ if base is None else base)
     for key in PINNED:
         env.pop(key, None)
     if mode:
+        if mkl_branch is not None:
+            env["MKL_CBWR"] = mkl_branch
         return mode_environment(env)
     if threads is not None:
         env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(threads)
@@ -179,12 +193,12 @@ def worker_main(mode: bool, sizes: Sizes, block_seconds: float) -> None:
 
 
 class _Side:
-    def __init__(self, name: str, mode: bool, threads: int | None, args: list[str]):
+    def __init__(self, name: str, mode: bool, threads: int | None, mkl_branch: str | None, args: list[str]):
         self.name, self.mode, self.threads = name, mode, threads
         self.log = tempfile.TemporaryFile("w+")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "raps.bench.reproducible_cost", "--worker", *args, "--mode", str(mode)],
-            env=side_environment(mode, threads),
+            env=side_environment(mode, threads, mkl_branch=mkl_branch),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=self.log,
@@ -231,20 +245,23 @@ def _ms(xs: list[float]) -> tuple[float, float]:
 
 
 def table(results: dict) -> list[str]:
-    """The report's table: per update kind, each side's min / median ms and the mode's ratio (on / off)
-    of medians (and of minima) against both off sides."""
-    names = [name for name, _, _ in SIDES]
-    on, off1, offd = names
+    """The report's table: per update kind, each side's min / median ms, the mode's ratio (on / off)
+    of medians (and of minima) against both off sides, and what MKL's COMPATIBLE branch costs on top
+    of the mode (COMPATIBLE / on)."""
+    names = [side[0] for side in SIDES]
+    on, off1, offd, compatible = names
     head = " | ".join(f"{n}: min / median ms" for n in names)
     lines = [
-        f"| update | {head} | on / off, 1 thread (median; min) | on / off, default threads (median; min) |",
-        "|---|" + "---|" * (len(names) + 2),
+        f"| update | {head} | on / off, 1 thread (median; min) | on / off, default threads (median; min) "
+        "| COMPATIBLE / on (median; min) |",
+        "|---|" + "---|" * (len(names) + 3),
     ]
     label = {"sac": "SAC gradient step", "dreamer": "Dreamer update"}
     for what in ("sac", "dreamer"):
         r = results[what]
         cells = " | ".join("{:.2f} / {:.2f}".format(*r[n]) for n in names)
-        ratios = [f"**{r[on][1] / r[other][1]:.3f}**; {r[on][0] / r[other][0]:.3f}" for other in (off1, offd)]
+        pairs = ((on, off1), (on, offd), (compatible, on))
+        ratios = [f"**{r[a][1] / r[b][1]:.3f}**; {r[a][0] / r[b][0]:.3f}" for a, b in pairs]
         lines.append(f"| {label[what]} | {cells} | {' | '.join(ratios)} |")
     return lines
 
@@ -262,7 +279,7 @@ def run(
     sizes = sizes or Sizes()
     args = ["--sizes", json.dumps(dataclasses.asdict(sizes)), "--block-seconds", repr(float(block_seconds))]
     t0 = time.perf_counter()
-    sides = [_Side(name, mode, threads, args) for name, mode, threads in SIDES]
+    sides = [_Side(name, mode, threads, branch, args) for name, mode, threads, branch in SIDES]
     try:
         for side in sides:
             side.info = side.read()["ready"]
@@ -290,8 +307,8 @@ def run(
         )
         lines.append(
             f"- {repeats} blocks of >= {block_seconds:g} s per side and update kind (whole chunks of "
-            f"{sizes.sac_chunk} SAC steps or 1 Dreamer update), interleaved (A/B/C, C/B/A, ...), each side "
-            f"in its own fresh process after a warm-up chunk; took {results['seconds']:.0f} s"
+            f"{sizes.sac_chunk} SAC steps or 1 Dreamer update), interleaved (A/B/C/D, D/C/B/A, ...), each "
+            f"side in its own fresh process after a warm-up chunk; took {results['seconds']:.0f} s"
         )
         for name, info in results["sides"].items():
             mode = (
