@@ -48,7 +48,7 @@ __all__ = [
 
 def validate(cfg: TrainConfig) -> None:
     import raps
-    from raps.suites import check_reward, check_robot
+    from raps.suites import check_controller, check_reward, check_robot
 
     check_domains(cfg)  # every field's own domain first: the checks below may rely on them
     if cfg.resume and cfg.force:
@@ -58,6 +58,7 @@ def validate(cfg: TrainConfig) -> None:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")
     check_reward(cfg.task, cfg.reward)
     check_robot(cfg.task, cfg.robot)
+    check_controller(cfg.task, cfg.controller)
     _validate_prior(cfg)
     _validate_algo_sizes(cfg)
     _validate_primitives(cfg)

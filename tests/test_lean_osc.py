@@ -186,3 +186,29 @@ def test_scripted_outcomes_agree_with_robosuites_controller(task, robot):
             env.reset(seed=seed)
             outcomes[c] = run_solution(env, task)[0]
         assert outcomes["lean"] == outcomes["robosuite"], f"{robot} {task} seed {seed}: {outcomes}"
+
+
+def test_raps_train_takes_the_controller(tmp_path):
+    """TrainConfig.controller reaches the env (raps train --controller); other suites refuse it."""
+    from raps.agents.common import make_env
+    from raps.agents.config import TrainConfig
+    from raps.train import config_from_json, derive, validate
+
+    cfg = TrainConfig(
+        task="robosuite-lift", algo="sac", obs="state", controller="robosuite", run_dir=str(tmp_path / "r")
+    )
+    validate(cfg)
+    env = make_env(cfg, derive(cfg), seed=0)
+    assert env.unwrapped.task.controller == "robosuite"
+    env.close()
+    default = make_env(TrainConfig(task="robosuite-lift", algo="sac", obs="state"), derive(cfg), seed=0)
+    assert default.unwrapped.task.controller == "lean"
+    default.close()
+    with pytest.raises(ValueError, match="controller= applies to robosuite tasks only"):
+        validate(TrainConfig(task="metaworld-reach", controller="lean", run_dir=str(tmp_path / "m")))
+    with pytest.raises(ValueError, match="unknown controller 'osc'"):
+        validate(TrainConfig(task="robosuite-lift", controller="osc", run_dir=str(tmp_path / "o")))
+    # A robosuite run saved before the field existed ran on robosuite's controller, and resumes so.
+    assert config_from_json({"config": {"task": "robosuite-lift", "algo": "sac"}}).controller == "robosuite"
+    assert config_from_json({"config": {"task": "metaworld-reach", "algo": "sac"}}).controller is None
+    assert config_from_json({"config": {"task": "robosuite-lift", "controller": "lean"}}).controller == "lean"

@@ -21,6 +21,7 @@ from raps.train import TrainConfig, train, validate
 RULE_BAD = {
     "task": [5, "", None],
     "robot": [5, ""],
+    "controller": [5, ""],
     "run_dir": [5, ""],
     "prior": [5, ""],
     "primitive_set": [5, (1, 2)],

@@ -80,7 +80,10 @@ def make_env(cfg: TrainConfig, derived: Derived, seed: int, **env_kwargs):
     """The training/eval environment a config describes (`env_kwargs` may override the robot)."""
     import raps
 
+    controller = getattr(cfg, "controller", None)  # absent from configs saved before it existed
     env_kwargs = {"robot": cfg.robot, **primitive_kwargs(cfg), **prior_kwargs(cfg), **env_kwargs}
+    if controller is not None:
+        env_kwargs = {"controller": controller, **env_kwargs}
     return raps.make(
         cfg.task,
         control=cfg.control,

@@ -28,6 +28,9 @@ class TrainConfig:
     """Task id, see `raps tasks`."""
     robot: str | None = None
     """robosuite tasks: the arm (default Panda); other suites take None."""
+    controller: str | None = None
+    """robosuite tasks: who computes the arm's torques, "lean" (the default: robosuite's OSC law on
+    MuJoCo's functions) or "robosuite" (its own controller); other suites take None."""
     algo: Literal["dreamer", "sac", "ppo"] = "sac"
     control: Literal["primitives", "raw", "joint_velocity", "vices", "dmp", "spirl", "parrot"] = "primitives"
     """joint_velocity: the Kitchen scene's native 9-D actuation (Kitchen tasks only); vices, dmp: the
@@ -120,8 +123,13 @@ class TrainConfig:
     @staticmethod
     def legacy_defaults(saved: dict) -> dict:
         """Fields added later whose default changed what a run does, as runs saved before them ran
-        (`raps.runs.from_json`): a run saved before the reproducible mode ran without it."""
-        return {"reproducible": False}
+        (`raps.runs.from_json`): a run saved before the reproducible mode ran without it; a robosuite
+        run saved before `controller` existed ran on robosuite's own controller (the lean one became
+        the default one release before the field)."""
+        legacy = {"reproducible": False}
+        if str(saved.get("task", "")).startswith("robosuite-"):
+            legacy["controller"] = "robosuite"
+        return legacy
 
 
 def primitive_names(cfg: TrainConfig) -> tuple[str, ...] | None:

@@ -192,6 +192,7 @@ NET = Rule("a non-empty list of positive layer widths, e.g. 256 256", _sizes)
 TRAIN: dict[str, Domain] = {
     "task": Rule("a task id (raps tasks lists them)", _text),
     "robot": Rule("an arm name or None (the suite's default)", lambda v: v is None or _text(v)),
+    "controller": Rule("a controller name or None (the suite's default)", lambda v: v is None or _text(v)),
     "algo": Choice(ALGOS),
     "control": Choice(CONTROLS),
     "prior": Rule("a prior directory (raps prior train --out DIR) or None", _path),
