@@ -165,13 +165,32 @@ class Normaliser:
         return np.clip(z, -NORMALISED_CLIP, NORMALISED_CLIP).astype(np.float32)
 
 
-def pairs(episodes: list[EpisodeArrays]) -> tuple[np.ndarray, np.ndarray]:
-    """(states, actions) of every step of `episodes`: state t with the action taken in it."""
+def idle_rows(actions: np.ndarray, threshold: float) -> np.ndarray:
+    """Which rows of an episode's raw actions (T, A) command nothing: every entry but the last (the
+    motion: end-effector deltas) within +-`threshold` and the last (the gripper command, an absolute
+    level in every suite) the same as the row before (the first row: never idle). The raw layout waits
+    like this while a phase settles."""
+    a = np.asarray(actions, dtype=np.float64)
+    still = np.all(np.abs(a[:, :-1]) <= threshold, axis=1)
+    same_grip = np.r_[False, np.isclose(a[1:, -1], a[:-1, -1])]
+    return still & same_grip
+
+
+def pairs(
+    episodes: list[EpisodeArrays], idle_threshold: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(states, actions) of every step of `episodes`: state t with the action taken in it; with
+    `idle_threshold`, without the idle rows (`idle_rows`)."""
     if not episodes:
         return np.zeros((0, 0), np.float32), np.zeros((0, 0), np.float32)
-    states = np.concatenate([e.states[: len(e.actions)] for e in episodes])
-    actions = np.concatenate([e.actions for e in episodes])
-    return states.astype(np.float32), actions.astype(np.float32)
+    states, actions = [], []
+    for e in episodes:
+        keep = (
+            np.ones(len(e.actions), bool) if idle_threshold is None else ~idle_rows(e.actions, idle_threshold)
+        )
+        states.append(e.states[: len(e.actions)][keep])
+        actions.append(e.actions[keep])
+    return np.concatenate(states).astype(np.float32), np.concatenate(actions).astype(np.float32)
 
 
 __all__ = [
@@ -181,6 +200,7 @@ __all__ = [
     "EpisodeArrays",
     "Normaliser",
     "PriorDataset",
+    "idle_rows",
     "load_dataset",
     "pairs",
     "split_episodes",

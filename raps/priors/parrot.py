@@ -19,11 +19,21 @@ inverse is infinite; without it the inverse and log-determinant are exact everyw
 against a numerical Jacobian). Those point masses would let a flow's density grow without bound, so the
 training actions are dequantised with Gaussian noise (`action_noise`, 0.02: a twentieth of a raw step's
 smallest meaningful difference), and the held-out log-likelihood is measured on held-out actions with
-the same noise from a fixed seed, as is the Gaussian baseline's.
+the same noise from a fixed seed, as is the Gaussian baseline's. The training states get Gaussian noise
+too (`state_noise`, 0.3 of each entry's standard deviation): where a motion ends, nearby states of the
+data take different actions, and a flow fitted to exact states puts all its mass on one of them and
+almost none on the others, so held-out episodes, whose motions end a little elsewhere, get huge negative
+log-likelihoods (measured on 8 scripted slide-cabinet episodes, 6 trained on, 1,000 steps: held-out
+mean -133 nats per action without it, median 14; 13.9 with it; the diagonal Gaussian 7.7).
 
 The data. Only successful episodes (`raps.priors.data.SUCCESS_RULE`: the sparse reward was ever > 0,
 i.e. the episode completed at least one of its targets; Kitchen chains count the subtasks they
-finished) are used, whole, as PARROT trains on successful trials; a seeded share of them is held out.
+finished) are used, as PARROT trains on successful trials; a seeded share of them is held out. Their
+idle rows are dropped (`idle_threshold`): the raw layout waits for each phase to settle (zero motion,
+gripper command held) in states that look like the state where the next motion starts, hand still at
+its waypoint; a Markov prior cannot tell the two apart, and with the waits in the data its most likely
+action at every waypoint is to stay (measured: a z = 0 rollout on slide-cabinet stopped at its first
+waypoint). Without them, z = 0 follows the data's motions.
 
 The control. One z drives one raw control period (`steps_per_decision` 1). The agent's action in
 [-1, 1]^A is scaled by `latent_bound` (2): z then covers +-2 standard deviations of the base
@@ -71,6 +81,12 @@ class Config(TrainingConfig):
     """Standard deviation of the dequantisation noise on training (and held-out) actions."""
     successful_only: bool = True
     """Train on the successful episodes only (PARROT's setting); False: every episode."""
+    state_noise: float = 0.3
+    """Standard deviation of Gaussian noise on the training states, in units of each entry's standard
+    deviation (see the module docstring; 0: none)."""
+    idle_threshold: float | None = 0.02
+    """Drop the idle rows (motion entries within +-this, gripper command unchanged; see the module
+    docstring); None: keep every row."""
 
     def check(self) -> None:
         super().check()
@@ -82,6 +98,10 @@ class Config(TrainingConfig):
             raise ValueError(f"latent_bound must be a positive number, got {self.latent_bound!r}")
         if not self.action_noise >= 0:
             raise ValueError(f"action_noise must be >= 0, got {self.action_noise!r}")
+        if not self.state_noise >= 0:
+            raise ValueError(f"state_noise must be >= 0, got {self.state_noise!r}")
+        if self.idle_threshold is not None and not 0 <= self.idle_threshold < 1:
+            raise ValueError(f"idle_threshold must be None or in [0, 1), got {self.idle_threshold!r}")
 
 
 def _mlp(sizes: list[int]) -> nn.Sequential:
@@ -194,14 +214,15 @@ def train(config: Config, dataset: PriorDataset, out_dir: Path, *, resume: bool 
     config.check()
     episodes = used_episodes(dataset, config)
     train_idx, held_idx = split_episodes(len(episodes), config.held_out, config.seed)
-    train_states, train_actions = pairs([episodes[i] for i in train_idx])
-    held_states, held_actions = pairs([episodes[i] for i in held_idx])
+    train_states, train_actions = pairs([episodes[i] for i in train_idx], config.idle_threshold)
+    held_states, held_actions = pairs([episodes[i] for i in held_idx], config.idle_threshold)
     normaliser = Normaliser.fit(train_states)
     state_dim, action_dim = dataset.state_dim, dataset.action_dim
 
     model = init_seeded(config.seed, lambda: ConditionalRealNVP(state_dim, action_dim, config))
     model.set_normaliser(normaliser)
     states_t, actions_t = torch.as_tensor(train_states), torch.as_tensor(train_actions)
+    state_std = torch.as_tensor(normaliser.std)
     noise = config.action_noise
     held_noise = torch.randn(
         held_actions.shape, generator=torch.Generator().manual_seed(HELD_OUT_NOISE_SEED + config.seed)
@@ -217,7 +238,10 @@ def train(config: Config, dataset: PriorDataset, out_dir: Path, *, resume: bool 
     def loss(m: ConditionalRealNVP, generator: torch.Generator) -> dict:
         rows = torch.randint(len(states_t), (config.batch_size,), generator=generator)
         a = actions_t[rows] + noise * torch.randn((config.batch_size, action_dim), generator=generator)
-        nll = -m.log_prob(a, states_t[rows]).mean()
+        s = states_t[rows]
+        if config.state_noise > 0:
+            s = s + config.state_noise * state_std * torch.randn(s.shape, generator=generator)
+        nll = -m.log_prob(a, s).mean()
         return {"loss": nll, "log_likelihood": -nll.detach()}
 
     def evaluate(m: ConditionalRealNVP) -> dict:
