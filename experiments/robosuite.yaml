@@ -18,10 +18,11 @@ claims:
     holds: all
 scales:
   cpu:
-    # SAC from state, 20 CPU minutes a run, two at a time (12 runs: ~2 h). A primitive costs 0.3-2.3 s of
-    # simulation here, so expect a few thousand env steps per run (README, known limits). 20 evaluations,
-    # one per CPU minute, from seeded hand offsets; one episode each, since an evaluation episode over
-    # primitives costs seconds of the budget.
+    # SAC from state, 20 CPU minutes a run, two at a time (12 runs: ~2 h). Under the lean OSC (the
+    # default) a primitive costs 0.12-0.18 CPU s of simulation (5.5-8.6 primitive steps per CPU second),
+    # so expect ~6,000 primitive env steps per run with SAC's updates. 20 evaluations, one per CPU
+    # minute, from seeded hand offsets; one episode each, since an evaluation episode over primitives
+    # costs about a CPU second of the budget.
     base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 20, video: false,
            eval_count: 20, eval_starts: offsets, eval_episodes: 1, checkpoint_every: 1000}
     when:

@@ -44,14 +44,15 @@ RATES: dict[tuple[str, str, str, str], Rate] = {
         37.0, "DESIGN.md section 4 (2026-12-15): same, raw 7-D actions, ~37/s"
     ),
     ("robosuite", "sac", "primitives", "state"): Rate(
-        1.0,
-        "README known limits: robosuite Door, 0.3-2.3 s per primitive on this CPU (Lift: 0.67 s, "
-        f"{BENCH} 'Episode cost ... robosuite-lift')",
+        6.0,
+        "derived: random primitives under the lean OSC (2026-12-22, AMD EPYC, CPU time) 8.6 (Lift, "
+        "Panda), 6.4 (Door, Panda) and 5.5 (Door, XArm7) env steps per CPU second, + SAC's ~21 ms update "
+        "per step (Meta-World rates above)",
     ),
     ("robosuite", "sac", "raw", "state"): Rate(
-        20.0,
-        f"derived: {BENCH} robosuite-lift raw episode 13.8 s / 500 steps + SAC's ~21 ms update per step "
-        "(Meta-World raw rate above)",
+        40.0,
+        "derived: random raw actions under the lean OSC (2026-12-22, AMD EPYC, CPU time) 1,057 (Lift, "
+        "Panda) and 478-563 (Door) env steps per CPU second, + SAC's ~21 ms update per step",
     ),
     ("metaworld", "dreamer", "primitives", "state"): Rate(
         1.4,
