@@ -258,6 +258,7 @@ SAC: dict[str, Domain] = {
     "self_imitation": Real(0, what="a finite weight >= 0"),
     "self_imitation_filter": Flag(),
     "self_imitation_capacity": POSITIVE,
+    "target_divergence": Real(0, open_low=True),
 }
 
 PPO: dict[str, Domain] = {

@@ -73,6 +73,9 @@ class SACConfig:
     not with it (docs/benchmarks.md)."""
     self_imitation_capacity: int = 5000
     """Transitions of successful episodes kept for self-imitation (first in, first out)."""
+    target_divergence: float = 5.0
+    """control="spirl" only: the KL(pi(z|s) || p(z|s)) to the skill prior that the divergence weight
+    (alpha, learned under `ent_coef`="auto_x") tracks, in nats; SPiRL's Kitchen value."""
 
     @classmethod
     def legacy_defaults(cls, saved: dict) -> dict:

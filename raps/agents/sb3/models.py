@@ -30,7 +30,9 @@ def make_sac(
     device: str,
     n_primitives: int = 0,
     arg_slices: tuple[slice, ...] = (),
+    prior_path: str | None = None,
 ) -> PrimitiveSAC:
+    """PrimitiveSAC; with `prior_path` (control="spirl") PriorSAC, regularised towards that prior."""
     her: dict = {}
     if cfg.her:
         from stable_baselines3 import HerReplayBuffer
@@ -44,10 +46,17 @@ def make_sac(
     if obs == "pixels":
         policy = RADPolicy
         del kwargs["share_features_extractor"]  # RADPolicy shares the conv layers its own way
-    return PrimitiveSAC(
+    sac_class, prior = PrimitiveSAC, {}
+    if prior_path is not None:
+        from raps.agents.sb3.prior_sac import PriorSAC
+
+        sac_class = PriorSAC
+        prior = {"prior_path": str(prior_path), "target_divergence": cfg.target_divergence}
+    return sac_class(
         policy,
         env,
         **her,
+        **prior,
         **sac_options(cfg, n_primitives, arg_slices),
         self_imitation_capacity=cfg.self_imitation_capacity,
         learning_rate=cfg.learning_rate,
@@ -97,8 +106,12 @@ def make_ppo(cfg: PPOConfig, env, obs: str, gamma: float, seed: int, device: str
     )
 
 
-def algo_class(algo: str):
-    """The SB3 class a run's model.zip loads with."""
+def algo_class(algo: str, control: str = ""):
+    """The SB3 class a run's model.zip loads with (SAC over a SPiRL prior: PriorSAC)."""
     from stable_baselines3 import PPO
 
+    if algo == "sac" and control == "spirl":
+        from raps.agents.sb3.prior_sac import PriorSAC
+
+        return PriorSAC
     return {"sac": PrimitiveSAC, "ppo": PPO}[algo]

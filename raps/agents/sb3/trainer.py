@@ -189,6 +189,16 @@ class RunCallback(BaseCallback):
             self.out_of_time = True  # stopped by SIGTERM after a checkpoint: the next step ends learn
 
 
+def spirl_prior_path(cfg: TrainConfig) -> str | None:
+    """The SPiRL prior SAC is regularised towards (control="spirl"), else None."""
+    if cfg.algo != "sac" or cfg.control != "spirl":
+        return None
+    path = getattr(cfg, "prior", None)
+    if path is None:
+        raise ValueError("control='spirl' needs --prior DIR, a directory written by raps prior train")
+    return str(path)
+
+
 def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
     """The model a run continues from (its latest complete checkpoint, on resume) or a new one; and
     that checkpoint's counters (None for a new model)."""
@@ -198,13 +208,19 @@ def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
         if cfg.resume:
             print(f"no complete checkpoint in {run}: starting from scratch")
         if cfg.algo == "sac":
-            model = make_sac(cfg.sac, venv, cfg.obs, derived.gamma, cfg.seed, derived.device, **layout)
+            prior = spirl_prior_path(cfg)
+            model = make_sac(
+                cfg.sac, venv, cfg.obs, derived.gamma, cfg.seed, derived.device, **layout, prior_path=prior
+            )
         else:
             model = make_ppo(cfg.ppo, venv, cfg.obs, derived.gamma, cfg.seed, derived.device)
         return model, None
     # The run's config decides SAC's options, also over a checkpoint saved before the model kept them.
     options = sac_options(cfg.sac, **layout) if cfg.algo == "sac" else {}
-    model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device, **options)
+    if spirl_prior_path(cfg) is not None:
+        options["prior_path"] = spirl_prior_path(cfg)
+    algo = algo_class(cfg.algo, cfg.control)
+    model = algo.load(ckpt / "model.zip", env=venv, device=derived.device, **options)
     if getattr(model, "replay_buffer", None) is not None:  # SAC: its checkpoints hold the buffer
         model.load_replay_buffer(resume_file(ckpt, "replay_buffer.pkl"))
     counters = read_counters(ckpt)
@@ -280,7 +296,7 @@ def evaluate_checkpoint(
     """`raps eval` of a saved policy (`ckpt`: a checkpoint or <run>/best; `step`: its env step), its
     episodes started as the run's evaluations were (`eval_starts`)."""
     venv = make_vec_env(cfg, derived, 1, cfg.seed, **env_kwargs)
-    model = algo_class(cfg.algo).load(ckpt / "model.zip", env=venv, device=derived.device)
+    model = algo_class(cfg.algo, cfg.control).load(ckpt / "model.zip", env=venv, device=derived.device)
     stats = evaluate(model, venv, episodes, starts=eval_start_offsets(cfg, episodes))
     venv.close()
     if video:
