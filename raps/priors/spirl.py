@@ -45,6 +45,10 @@ METHOD = "spirl"
 #: Raw control periods one skill drives.
 STEPS_PER_DECISION = 10
 LOG_STD_RANGE = (-10.0, 2.0)
+#: The skill prior's smallest std. Off the data its network extrapolates, and an unbounded confidence
+#: there gives log-densities (and so SAC's KL estimates) of 1e7 nats and more, which swamp the critic's
+#: target; 0.05 is a fiftieth of a typical latent box (|z| < 2.5) and below most posteriors' stds.
+PRIOR_MIN_STD = 0.05
 
 
 @dataclass
@@ -170,8 +174,9 @@ class SpirlModel(nn.Module):
         return diagonal_gaussian(self.encoder(actions.flatten(1)))
 
     def prior_params(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """p(z | s): mean and log std from raw (unnormalised) states (..., S)."""
-        return diagonal_gaussian(self.skill_prior(self.normalise(states)))
+        """p(z | s): mean and log std (at least log PRIOR_MIN_STD) from raw (unnormalised) states (..., S)."""
+        mean, log_std = diagonal_gaussian(self.skill_prior(self.normalise(states)))
+        return mean, log_std.clamp(min=math.log(PRIOR_MIN_STD))
 
     def decode(self, z: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
         """a = dec(z, s) for raw states (..., S) and skills (..., latent_dim) that broadcast."""
@@ -200,7 +205,10 @@ def evaluate(model: SpirlModel, chunks: Chunks, fit_on: Chunks | None = None) ->
     """Held-out metrics of `chunks`:
 
     * reconstruction_mse: the decoder's MSE from the posterior mean (closed loop on the recorded
-      states), against chunk_mean_mse: predicting every action of a chunk by that chunk's mean action;
+      states), against two baselines: mean_chunk_mse, predicting every chunk by the mean chunk of
+      `fit_on` (the data's average 10-step action sequence), and chunk_mean_mse, predicting every
+      action of a chunk by that chunk's own mean action (a constant-action skill that knows the
+      chunk, a much stronger bar where actions saturate);
     * prior_log_likelihood: mean log p(mu_q | s_t) of the posterior means under the learned prior
       (per chunk, summed over dimensions), against gaussian_log_likelihood: the same under one
       state-independent diagonal Gaussian fitted to the posterior means of `fit_on` (the training
@@ -211,6 +219,8 @@ def evaluate(model: SpirlModel, chunks: Chunks, fit_on: Chunks | None = None) ->
     mean_q, _ = model.posterior(actions)
     reconstruction = float(((model.decode(mean_q[:, None, :], states) - actions) ** 2).mean())
     chunk_mean = float(((actions - actions.mean(1, keepdim=True)) ** 2).mean())
+    reference = actions if fit_on is None else torch.as_tensor(fit_on.actions)
+    mean_chunk = float(((actions - reference.mean(0)) ** 2).mean())
     mean_p, log_std_p = model.prior_params(states[:, 0])
     prior_ll = Independent(Normal(mean_p, log_std_p.exp()), 1).log_prob(mean_q)
     fit = mean_q if fit_on is None else model.posterior(torch.as_tensor(fit_on.actions))[0]
@@ -219,6 +229,7 @@ def evaluate(model: SpirlModel, chunks: Chunks, fit_on: Chunks | None = None) ->
     return {
         "chunks": len(chunks),
         "reconstruction_mse": reconstruction,
+        "mean_chunk_mse": mean_chunk,
         "chunk_mean_mse": chunk_mean,
         "prior_log_likelihood": float(prior_ll.mean()),
         "gaussian_log_likelihood": float(baseline.mean()),
