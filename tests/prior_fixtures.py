@@ -1,6 +1,7 @@
 """Session fixtures of the prior tests (tests/test_priors.py, tests/test_parrot.py): one small real
-dataset (8 scripted kitchen-slide-cabinet episodes, raw layout, written by `raps data collect`'s Python
-API) and one PARROT prior trained on it, made once per test process (~20 CPU s together)."""
+dataset (8 scripted kitchen-slide-cabinet episodes, raw and primitive layouts, written by
+`raps data collect`'s Python API) and one PARROT prior trained on it, made once per test process
+(~20 CPU s together)."""
 
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def slide_data(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("prior-data")
     with data_path_kept():
-        collect(Collect(task=TASK, episodes=8, layout="raw", data_path=root, name="tests/slide"))
+        collect(Collect(task=TASK, episodes=8, layout="both", data_path=root, name="tests/slide"))
     return root, DATASET
 
 
