@@ -1,0 +1,58 @@
+# Cross-robot transfer learned by RL (appendix A, issue 30): SAC over primitives from state on the XArm7
+# (robosuite Door) and on the Panda (robosuite Lift), each final policy then evaluated zero-shot on all
+# seven arms, 20 episodes each from held-out placements (task seed 1000). The paper trained from pixels
+# and transferred xArm 7 -> xArm 6 (100%); robosuite 1.5 has no xArm 6. `cross-robot.yaml` clones the
+# scripted solution instead (the pipeline without learning); this file learns the policy.
+name: cross-robot-rl
+description: >-
+  robosuite Door on XArm7 and Lift on Panda: RL over primitives from state, then the final policy on
+  every arm zero-shot.
+base:
+  control: primitives
+  reward: sparse
+grid:
+  task: [robosuite-door, robosuite-lift]
+  seed: [0, 1, 2]
+when:
+  - if: {task: robosuite-door}
+    set: {robot: XArm7}
+  - if: {task: robosuite-lift}
+    set: {robot: Panda}
+evaluations:
+  - {name: on-panda, robot: Panda, episodes: 20, seed: 1000}
+  - {name: on-xarm7, robot: XArm7, episodes: 20, seed: 1000}
+  - {name: on-sawyer, robot: Sawyer, episodes: 20, seed: 1000}
+  - {name: on-ur5e, robot: UR5e, episodes: 20, seed: 1000}
+  - {name: on-iiwa, robot: IIWA, episodes: 20, seed: 1000}
+  - {name: on-jaco, robot: Jaco, episodes: 20, seed: 1000}
+  - {name: on-kinova3, robot: Kinova3, episodes: 20, seed: 1000}
+max_failures: 1
+claims:
+  - claim: The Door policy trained on XArm7 opens the door zero-shot on the UR5e (the paper's xArm 7 -> xArm 6, 100%)
+    metric: on-ur5e_success
+    left: {task: robosuite-door}
+    op: ">="
+    right: 0.5
+  - claim: Zero-shot on the UR5e, the Door policy succeeds as often as on the XArm7 it was trained on (within 0.2)
+    left: {task: robosuite-door, metric: on-ur5e_success}
+    op: "~"
+    right: {task: robosuite-door, metric: on-xarm7_success}
+    tolerance: 0.2
+  - claim: The Lift policy trained on the Panda lifts the cube zero-shot on the Sawyer
+    metric: on-sawyer_success
+    left: {task: robosuite-lift}
+    op: ">="
+    right: 0.5
+scales:
+  cpu:
+    # SAC from state, 30 CPU minutes a run (~10,000 primitive env steps under the lean OSC), two at a
+    # time (6 runs: ~1.5 h of wall-clock, plus 7 x 20 evaluation episodes per run after training).
+    # 15 evaluations during training, 2 episodes each, from seeded hand offsets.
+    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 30, video: false,
+           eval_count: 15, eval_starts: offsets, eval_episodes: 2, checkpoint_every: 1000, log_every: 100}
+    resources: {cpus: 1}
+  full:
+    # Dreamer from 64x64 pixels, the robosuite budget of the original code (1.2M primitive steps).
+    base: {algo: dreamer, obs: pixels, total_steps: 1200000, eval_every: 10000, log_every: 5000,
+           eval_episodes: 5, checkpoint_every: 50000}
+    resources: {cpus: 4, gpus: 0.5}
