@@ -136,8 +136,8 @@ def test_bad_start_fraction(tmp_path, noise, fraction, match):
         (
             "start_noise",
             {"algo": "dreamer", "start_noise": 0.1},
-            "it supports algo in ['sac', 'ppo'] and control in ['primitives', 'raw', 'vices', 'dmp'] only; "
-            "got algo='dreamer'",
+            "it supports algo in ['sac', 'ppo'] and control in ['primitives', 'raw', 'vices', 'dmp', "
+            "'spirl', 'parrot'] only; got algo='dreamer'",
         ),
     ],
 )
