@@ -4,6 +4,8 @@ docs/results/metaworld-50/ (PLANS.md's table) at a placement, a horizon and a ro
     python scripts/plan_metaworld.py --task-seed 0 --out docs/results/metaworld-50/plans \
         --log docs/results/metaworld-50/plans-t0.jsonl [--horizon 10] [--planner-seeds 0 1 2] [--tasks ...]
 
+`python scripts/plan_metaworld.py --table LOG [LOG ...]` prints the logs as a markdown table.
+
 Each (task, planner seed) attempt appends one JSON line to the log (solved, rollouts, first success,
 seconds, the plan file); attempts already in the log are skipped, so a killed run continues where it
 stopped. A task's later planner seeds are tried only while none has solved it. Successful plans are
@@ -29,7 +31,37 @@ def plan_name(task: str, task_seed: int, horizon: int | None, planner_seed: int)
     return name + (f"-p{planner_seed}" if planner_seed else "") + ".json"
 
 
+def table(logs: list[Path]) -> str:
+    """A markdown table of the logged attempts: per task, per horizon, solved or not, the rollout of
+    the first success, seconds, and the committed plan file."""
+    entries = [json.loads(line) for log in logs for line in log.read_text().splitlines()]
+    horizons = sorted({e["horizon"] or 5 for e in entries})
+    columns = [f"{h} decisions: {c}" for h in horizons for c in ("solved", "rollouts", "s")]
+    head = ["task", *columns, "plan"]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for task in sorted({e["task"] for e in entries}):
+        cells, plan = [task.removeprefix("metaworld-")], ""
+        for h in horizons:
+            tried = [e for e in entries if e["task"] == task and (e["horizon"] or 5) == h]
+            won = [e for e in tried if e["solved"]]
+            if not tried:
+                cells += ["", "", ""]
+                continue
+            pick = won[0] if won else tried[-1]
+            seeds = f" (planner seed {pick['planner_seed']})" if pick["planner_seed"] else ""
+            rollouts = f"{pick['first_success_rollout']}{seeds}" if won else f"none in {pick['rollouts']}"
+            cells += ["yes" if won else "no", rollouts, f"{sum(e['seconds'] for e in tried):.1f}"]
+            plan = (won[0]["plan"] if won else None) or plan
+        rows.append("| " + " | ".join(cells + [plan]) + " |")
+    return "\n".join(rows)
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv[:1] == ["--table"]:
+        print(table([Path(a) for a in argv[1:]]))
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task-seed", type=int, required=True)
     parser.add_argument("--horizon", type=int, default=None)
