@@ -176,6 +176,26 @@ def test_alpha_moves_towards_the_target_divergence(prior_dir, states, target, di
     assert "train/prior_kl" in model.logger.name_to_value
 
 
+def test_warm_up_draws_skills_from_the_prior_and_the_actor_starts_near_it(prior_dir, states):
+    model = _prior_sac(prior_dir, states, 5.0, prior_init_steps=150)
+    prior = model.behaviour_prior
+    obs = torch.as_tensor(states[::40])
+
+    def kl() -> float:
+        with torch.no_grad():
+            return float(model.prior_divergence(obs, *model.actor.action_log_prob(obs)).mean())
+
+    before = kl()
+    model.learn(21)  # 20 warm-up steps, then the fit and one update
+    stored = model.replay_buffer.observations[:20, 0], model.replay_buffer.actions[:20, 0]
+    with torch.no_grad():
+        dist = prior.prior(torch.as_tensor(stored[0]))
+    # Warm-up skills are prior samples: within a few stds of the prior's mean (uniform ones are not).
+    z = torch.as_tensor(stored[1]) * prior.latent_bound
+    assert float(((z - dist.mean) / dist.stddev).abs().mean()) < 2.0
+    assert model.prior_init_done and kl() < 0.5 * before, (before, kl())
+
+
 def test_divergence_accounts_for_the_squashing_and_the_bound(prior_dir, states):
     """The estimate equals log pi(z|s) - log p(z|s) computed by hand for z = B tanh(u)."""
     model = _prior_sac(prior_dir, states, 5.0)

@@ -259,6 +259,7 @@ SAC: dict[str, Domain] = {
     "self_imitation_filter": Flag(),
     "self_imitation_capacity": POSITIVE,
     "target_divergence": Real(0, open_low=True),
+    "prior_init_steps": COUNT,
 }
 
 PPO: dict[str, Domain] = {

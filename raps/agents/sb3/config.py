@@ -76,6 +76,10 @@ class SACConfig:
     target_divergence: float = 5.0
     """control="spirl" only: the KL(pi(z|s) || p(z|s)) to the skill prior that the divergence weight
     (alpha, learned under `ent_coef`="auto_x") tracks, in nats; SPiRL's Kitchen value."""
+    prior_init_steps: int = 500
+    """control="spirl" only: gradient steps fitting the actor to the skill prior (minimising the KL on
+    the warm-up's states) before SAC's first update, as SPiRL starts its policy from the prior (0:
+    none). The warm-up's skills are drawn from the prior either way."""
 
     @classmethod
     def legacy_defaults(cls, saved: dict) -> dict:

@@ -51,7 +51,11 @@ def make_sac(
         from raps.agents.sb3.prior_sac import PriorSAC
 
         sac_class = PriorSAC
-        prior = {"prior_path": str(prior_path), "target_divergence": cfg.target_divergence}
+        prior = {
+            "prior_path": str(prior_path),
+            "target_divergence": cfg.target_divergence,
+            "prior_init_steps": cfg.prior_init_steps,
+        }
     return sac_class(
         policy,
         env,

@@ -25,6 +25,12 @@ is small, and constant in the policy: it shifts the level alpha settles at, not 
 
 The prior reads the state part of the observation: with obs="state" the observation is the state the
 prior was trained on (the env's `obs="state"` vector).
+
+Starting from the prior, as SPiRL does (its policy starts from the prior network's weights; SB3's
+squashed actor has another shape, so it is fitted instead): the warm-up's skills are drawn from
+p(z|s) (clipped to the box) instead of uniformly, so the first transitions are the prior's behaviour,
+and before the first update `prior_init_steps` gradient steps fit the actor to the prior by minimising
+the same KL estimate on the warm-up's states.
 """
 
 from __future__ import annotations
@@ -52,11 +58,25 @@ class PriorSAC(PrimitiveSAC):
       learns alpha from x, a number fixes it
     """
 
-    def __init__(self, *args, prior_path: str = "", target_divergence: float = TARGET_DIVERGENCE, **kwargs):
+    def __init__(
+        self,
+        *args,
+        prior_path: str = "",
+        target_divergence: float = TARGET_DIVERGENCE,
+        prior_init_steps: int = 0,
+        **kwargs,
+    ):
         target = target_divergence
         if isinstance(target, bool) or not (isinstance(target, (int, float)) and math.isfinite(target)):
             raise ValueError(f"target_divergence must be a finite number (nats), got {target!r}")
+        if (
+            isinstance(prior_init_steps, bool)
+            or not isinstance(prior_init_steps, int)
+            or prior_init_steps < 0
+        ):
+            raise ValueError(f"prior_init_steps must be an integer >= 0, got {prior_init_steps!r}")
         self.prior_path, self.target_divergence = str(prior_path), float(target)
+        self.prior_init_steps, self.prior_init_done = int(prior_init_steps), False
         self._behaviour_prior = None
         super().__init__(*args, **kwargs)
 
@@ -100,6 +120,34 @@ class PriorSAC(PrimitiveSAC):
                 f"({prior.state_dim},) vector), the env's observation space is {obs}"
             )
 
+    def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+        if self.num_timesteps >= learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        # Warm-up: skills from the prior, z ~ p(z|s), through the action space's generator (seeded by
+        # SB3 and saved in every checkpoint), scaled into the agent's Box(-1, 1).
+        prior = self.behaviour_prior
+        with torch.no_grad():
+            dist = prior.prior(torch.as_tensor(self._last_obs, dtype=torch.float32))
+        noise = self.action_space.np_random.standard_normal(tuple(dist.mean.shape))
+        z = dist.mean.numpy() + dist.stddev.numpy() * noise
+        action = np.clip(z / prior.latent_bound, -1.0, 1.0).astype(np.float32)
+        return action, action
+
+    def fit_actor_to_prior(self, steps: int, batch_size: int) -> float:
+        """Minimise the KL estimate alone over the actor, on replayed states (module docstring);
+        returns the last batch's mean KL. A fresh Adam, so the actor's own optimizer starts clean."""
+        optimizer = torch.optim.Adam(self.actor.parameters(), lr=self.actor.optimizer.param_groups[0]["lr"])
+        kl = float("nan")
+        for _ in range(steps):
+            obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
+            actions, log_prob = self.actor.action_log_prob(obs)
+            loss = self.prior_divergence(obs, actions, log_prob).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            kl = float(loss.item())
+        return kl
+
     def prior_divergence(self, observations: torch.Tensor, actions: torch.Tensor, log_prob: torch.Tensor):
         """Per-sample KL estimate log pi(z|s) - log p(z|s) (N, 1) for the policy's squashed actions a
         in (-1, 1) and their SB3 log-probabilities (module docstring)."""
@@ -117,6 +165,11 @@ class PriorSAC(PrimitiveSAC):
         # SB3's SAC.train (2.x) with the entropy term replaced by the prior divergence.
         self._imitation_batch_size = batch_size
         self.policy.set_training_mode(True)
+        if not self.prior_init_done:
+            if self.prior_init_steps:
+                kl = self.fit_actor_to_prior(self.prior_init_steps, batch_size)
+                self.logger.record("train/prior_init_kl", kl)
+            self.prior_init_done = True  # saved with the model: a resumed run does not fit again
         optimizers = [self.actor.optimizer, self.critic.optimizer]
         if self.ent_coef_optimizer is not None:
             optimizers += [self.ent_coef_optimizer]
