@@ -1,40 +1,40 @@
 """SPiRL-CL (`raps.priors.spirl`) and SAC regularised towards its skill prior (`PriorSAC`), on a real
-small dataset: scripted Meta-World drawer-close episodes collected here in the raw layout."""
+small dataset: the session's scripted kitchen-slide-cabinet episodes (tests/prior_fixtures.py, shared
+with the PARROT tests) in the raw layout."""
 
 import json
 import math
 
 import gymnasium as gym
 import numpy as np
+import prior_fixtures
 import pytest
 import torch
 
 pytest.importorskip("minari")
 
-from raps.data import Collect, collect  # noqa: E402
+from prior_fixtures import DATASET, TASK, data_path_kept  # noqa: E402
+
 from raps.priors import BehaviourPrior, load_prior, spirl, train_prior  # noqa: E402
 from raps.priors.base import read_info  # noqa: E402
 
-TASK = "metaworld-drawer-close"
-DATASET = "spirl-test/drawer-close-raw-v0"
+#: The session fixture (shared with tests/test_priors.py and tests/test_parrot.py).
+slide_data = prior_fixtures.slide_data
 #: A small model that trains in seconds (the defaults are SPiRL's, see raps.priors.spirl).
 SMALL = {"hidden": 64, "encoder_layers": 2, "decoder_layers": 3, "prior_layers": 3, "held_out": 0.25}
 
 
 @pytest.fixture(scope="module")
-def data_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("spirl-data")
-    collect(
-        Collect(task=TASK, episodes=8, seed=0, layout="raw", data_path=path, name="spirl-test/drawer-close")
-    )
-    return path
+def data_path(slide_data):
+    return slide_data[0]
 
 
 @pytest.fixture(scope="module")
 def prior_dir(data_path, tmp_path_factory):
     out = tmp_path_factory.mktemp("spirl-prior") / "prior"
     config = spirl.Config(steps=400, eval_every=200, checkpoint_every=200, **SMALL)
-    train_prior("spirl", DATASET, out, data_path=data_path, config=config)
+    with data_path_kept():
+        train_prior("spirl", DATASET, out, data_path=data_path, config=config)
     return out
 
 
@@ -80,7 +80,7 @@ def test_loaded_prior_is_a_behaviour_prior(prior_dir):
     prior = load_prior(prior_dir)
     info = read_info(prior_dir)
     assert isinstance(prior, BehaviourPrior) and prior.method == "spirl"
-    assert (prior.state_dim, prior.action_dim) == (info.state_dim, 4)
+    assert (prior.state_dim, prior.action_dim) == (info.state_dim, 7)
     assert prior.latent_bound == info.latent_bound
     state = np.zeros(prior.state_dim, np.float32)
     with pytest.raises(RuntimeError, match="before begin"):
@@ -88,7 +88,7 @@ def test_loaded_prior_is_a_behaviour_prior(prior_dir):
     prior.reset()
     prior.begin(np.full(10, 50.0, np.float32), state)  # far outside the data: the action stays clipped
     action = prior.action(state)
-    assert action.shape == (4,) and action.dtype == np.float32 and np.all(np.abs(action) <= 1)
+    assert action.shape == (7,) and action.dtype == np.float32 and np.all(np.abs(action) <= 1)
     with pytest.raises(ValueError, match=r"\(10,\) vector"):
         prior.begin(np.zeros(3), state)
     dist = prior.prior(torch.zeros(5, prior.state_dim))
@@ -109,10 +109,11 @@ def test_decoder_is_closed_loop(prior_dir):
 
 def test_resumed_training_matches_uninterrupted(data_path, tmp_path):
     config = spirl.Config(steps=40, eval_every=20, checkpoint_every=20, **SMALL)
-    train_prior("spirl", DATASET, tmp_path / "full", data_path=data_path, config=config)
     short = spirl.Config(steps=20, eval_every=20, checkpoint_every=20, **SMALL)
-    train_prior("spirl", DATASET, tmp_path / "part", data_path=data_path, config=short)
-    train_prior("spirl", None, tmp_path / "part", data_path=data_path, steps=40, resume=True)
+    with data_path_kept():
+        train_prior("spirl", DATASET, tmp_path / "full", data_path=data_path, config=config)
+        train_prior("spirl", DATASET, tmp_path / "part", data_path=data_path, config=short)
+        train_prior("spirl", None, tmp_path / "part", data_path=data_path, steps=40, resume=True)
     full = torch.load(tmp_path / "full" / "model.pt", weights_only=True)
     part = torch.load(tmp_path / "part" / "model.pt", weights_only=True)
     assert all(torch.equal(full[k], part[k]) for k in full)
@@ -146,7 +147,8 @@ class SkillSpace(gym.Env):
 def states(data_path):
     from raps.priors.data import load_dataset
 
-    return np.concatenate([e.states for e in load_dataset(DATASET, data_path).episodes])
+    with data_path_kept():
+        return np.concatenate([e.states for e in load_dataset(DATASET, data_path).episodes])
 
 
 def _prior_sac(prior_dir, states, target: float, **kwargs):
@@ -239,7 +241,6 @@ def test_prior_sac_refuses_spaces_it_cannot_read(prior_dir, states):
 def _spirl_env(prior_dir, **kwargs):
     import raps
 
-    # The dataset's placement (task seed 42, raps data collect's default): the prior knows its states.
     return raps.make(TASK, control="spirl", prior=str(prior_dir), obs="state", seed=42, **kwargs)
 
 
@@ -248,7 +249,7 @@ def test_spirl_control_passes_check_env_and_keeps_the_info_contract(prior_dir):
 
     env = _spirl_env(prior_dir)
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (10,), np.float32)
-    assert env.unwrapped.horizon == 50  # Meta-World's 500 raw periods, 10 per skill
+    assert env.unwrapped.horizon == 28  # Kitchen's 280 raw periods, 10 per skill
     check_env(env, skip_render_check=True)
     env.reset(seed=0)
     keys = None
@@ -279,14 +280,16 @@ def test_prior_train_and_sac_over_skills_end_to_end(data_path, tmp_path):
     from raps.cli import main
 
     out = tmp_path / "prior"
-    main(["prior", "train", "--method", "spirl", "--dataset", DATASET, "--data-path", str(data_path),
-          "--out", str(out), "--steps", "30"])  # fmt: skip
+    with data_path_kept():
+        main(["prior", "train", "--method", "spirl", "--dataset", DATASET, "--data-path", str(data_path),
+              "--out", str(out), "--steps", "30"])  # fmt: skip
     assert load_prior(out).latent_dim == 10
     run = tmp_path / "run"
-    main(["train", "--task", TASK, "--task-seed", "42", "--control", "spirl", "--prior", str(out),
-          "--algo", "sac", "--obs", "state", "--total-steps", "150", "--sac.learning-starts", "50",
-          "--sac.batch-size", "32", "--eval-episodes", "1", "--eval-every", "100", "--no-video",
+    # 3 episodes of 28 skills (840 raw periods): 30 warm-up steps, then SAC's updates.
+    main(["train", "--task", TASK, "--control", "spirl", "--prior", str(out), "--algo", "sac",
+          "--obs", "state", "--total-steps", "84", "--sac.learning-starts", "30", "--sac.batch-size", "32",
+          "--sac.prior-init-steps", "20", "--eval-episodes", "1", "--eval-every", "56", "--no-video",
           "--no-progress", "--run-dir", str(run)])  # fmt: skip
     rows = (run / "metrics.csv").read_text().splitlines()
-    assert rows[0].startswith("env_steps") and rows[-1].split(",")[0] == "150"
+    assert rows[0].startswith("env_steps") and rows[-1].split(",")[0] == "84"
     assert json.loads((run / "config.json").read_text())["prior"]["path"] == str(out)
