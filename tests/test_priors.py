@@ -105,7 +105,9 @@ def test_resume_equals_an_uninterrupted_run(slide_data, tmp_path):
         train_prior("parrot", DATASET, tmp_path / "split", data_path=root, config=half)
         with pytest.raises(ValueError, match="trained on 'tests/slide-raw-v0', not 'other-v0'"):
             train_prior("parrot", "other-v0", tmp_path / "split", resume=True)
-        resumed = train_prior("parrot", None, tmp_path / "split", data_path=root, steps=40, resume=True)
+        resumed = train_prior(
+            "parrot", None, tmp_path / "split", steps=40, resume=True
+        )  # its saved data path
     assert resumed.steps_done == whole.steps_done == 40
     a = torch.load(tmp_path / "whole" / "model.pt")
     b = torch.load(tmp_path / "split" / "model.pt")

@@ -89,6 +89,7 @@ def train_prior(
         config = m.Config(**{k: v for k, v in saved["config"].items() if k in fields})
         config = dataclasses.replace(config, steps=max(config.steps, steps or 0))
         dataset_id = saved_id
+        data_path = data_path if data_path is not None else saved["dataset"].get("data_path")
     else:
         if dataset_id is None:
             raise ValueError("give --dataset ID (a raw-layout dataset written by raps data collect)")

@@ -60,6 +60,8 @@ class PriorDataset:
     dataset_id: str
     metadata: dict
     episodes: list[EpisodeArrays] = field(repr=False)
+    #: The datasets directory it was read from (MINARI_DATASETS_PATH then; None: minari's default).
+    data_path: str | None = None
 
     @property
     def state_dim(self) -> int:
@@ -75,7 +77,12 @@ class PriorDataset:
 
     def record(self) -> dict:
         """The dataset's entry in prior.json."""
-        return {"id": self.dataset_id, "metadata": self.metadata, "episodes": len(self.episodes)}
+        return {
+            "id": self.dataset_id,
+            "data_path": self.data_path,
+            "metadata": self.metadata,
+            "episodes": len(self.episodes),
+        }
 
 
 def _minari():
@@ -130,7 +137,7 @@ def load_dataset(dataset_id: str, data_path: Path | None = None) -> PriorDataset
         )
     if not episodes:
         raise ValueError(f"dataset {dataset_id!r} has no episodes")
-    return PriorDataset(dataset_id, meta, episodes)
+    return PriorDataset(dataset_id, meta, episodes, os.environ.get("MINARI_DATASETS_PATH"))
 
 
 def split_episodes(n: int, held_out: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
