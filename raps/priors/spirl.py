@@ -4,8 +4,8 @@ Lee and Lim, CoRL 2020; the closed-loop variant of its code base), as a `Behavio
 The model, trained on 10-step chunks of a dataset's raw actions (cut within episodes):
 
 * encoder q(z | a_t..a_{t+9}): an MLP over the flattened chunk. SPiRL's code uses an LSTM; a chunk
-  here has a fixed length, so an MLP sees the same sequence at once, with no recurrence to unroll (5-10x
-  cheaper per batch on a CPU), and loses nothing that a variable length would need;
+  here has a fixed length, so an MLP sees the same sequence at once, with no recurrence to unroll
+  (cheaper per batch on a CPU), and loses nothing that a variable length would need;
 * closed-loop decoder a_k = dec(z, s_k): an MLP over the skill and the *current* normalised state, so
   a skill corrects itself as it runs (SPiRL-CL's decoder; the open-loop SPiRL decodes the whole chunk
   from z and the first state);
@@ -17,8 +17,9 @@ N(0, I)) with SPiRL's beta = 5e-4, plus the prior's KL(sg(q) || p).
 
 Settings from SPiRL's Kitchen configuration (as we read its code): chunk length 10 (n_rollout_steps),
 10-D latent (nz_vae), beta 5e-4 (kl_div_weight), 128 hidden units (nz_mid), 5 processing layers in the
-decoder and prior, batch 128, RAdam at 1e-3. Ours: the MLP encoder (3 layers), the training length
-(gradient steps, not SPiRL's 100 epochs of D4RL's 156k steps) and the data-derived latent bound.
+decoder and prior, batch 128, learning rate 1e-3 (SPiRL's optimizer is RAdam; the shared prior loop's
+is Adam). Ours: the MLP encoder (3 layers), the training length (gradient steps, not SPiRL's 100
+epochs of D4RL's 156k steps), the prior's std floor and the data-derived latent bound.
 
 The latent bound. With beta this small the posteriors are not N(0, 1): their means spread over a scale
 the data decides. The bound is therefore measured after training: the 99.5th percentile of |z| over
@@ -47,7 +48,7 @@ STEPS_PER_DECISION = 10
 LOG_STD_RANGE = (-10.0, 2.0)
 #: The skill prior's smallest std. Off the data its network extrapolates, and an unbounded confidence
 #: there gives log-densities (and so SAC's KL estimates) of 1e7 nats and more, which swamp the critic's
-#: target; 0.05 is a fiftieth of a typical latent box (|z| < 2.5) and below most posteriors' stds.
+#: target; 0.05 is a hundredth of a typical latent box (|z| < 2.5) and below most posteriors' stds.
 PRIOR_MIN_STD = 0.05
 
 
