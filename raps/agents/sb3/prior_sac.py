@@ -95,6 +95,7 @@ class PriorSAC(PrimitiveSAC):
                     f"prior {self.prior_path!r} ({prior.method}) has no skill prior p(z|s): "
                     "PriorSAC needs a SPiRL prior"
                 )
+            prior.model.to(self.device)  # this copy serves the updates (the env loads its own)
             for p in prior.model.parameters():
                 p.requires_grad_(False)  # the prior is fixed; gradients flow only through z
             self._behaviour_prior = prior
@@ -127,9 +128,9 @@ class PriorSAC(PrimitiveSAC):
         # SB3 and saved in every checkpoint), scaled into the agent's Box(-1, 1).
         prior = self.behaviour_prior
         with torch.no_grad():
-            dist = prior.prior(torch.as_tensor(self._last_obs, dtype=torch.float32))
+            dist = prior.prior(torch.as_tensor(self._last_obs, dtype=torch.float32, device=self.device))
         noise = self.action_space.np_random.standard_normal(tuple(dist.mean.shape))
-        z = dist.mean.numpy() + dist.stddev.numpy() * noise
+        z = dist.mean.cpu().numpy() + dist.stddev.cpu().numpy() * noise
         action = np.clip(z / prior.latent_bound, -1.0, 1.0).astype(np.float32)
         return action, action
 
