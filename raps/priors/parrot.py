@@ -17,10 +17,11 @@ No tanh at the end: the flow models actions in R^A and the action is clipped to 
 exactly on the bounds (speed-limited moves saturate at +-1, the gripper command is +-1), where a tanh's
 inverse is infinite; without it the inverse and log-determinant are exact everywhere (tested to 1e-5
 against a numerical Jacobian). Those point masses would let a flow's density grow without bound, so the
-training actions are dequantised with Gaussian noise (`action_noise`, 0.02: a twentieth of a raw step's
-smallest meaningful difference), and the held-out log-likelihood is measured on held-out actions with
-the same noise from a fixed seed, as is the Gaussian baseline's. The training states get Gaussian noise
-too (`state_noise`, 0.3 of each entry's standard deviation): where a motion ends, nearby states of the
+training actions are dequantised with Gaussian noise (`action_noise`, 0.02: 2% of the action's half-range,
+well below the differences between the data's distinct actions), and the held-out log-likelihood is
+measured on held-out actions with the same noise from a fixed seed, as is the Gaussian baseline's.
+The training states get Gaussian noise too (`state_noise`, 0.3 of each entry's standard deviation):
+where a motion ends, nearby states of the
 data take different actions, and a flow fitted to exact states puts all its mass on one of them and
 almost none on the others, so held-out episodes, whose motions end a little elsewhere, get huge negative
 log-likelihoods (measured on 8 scripted slide-cabinet episodes, 6 trained on, 1,000 steps: held-out
@@ -38,7 +39,8 @@ waypoint). Without them, z = 0 follows the data's motions.
 The control. One z drives one raw control period (`steps_per_decision` 1). The agent's action in
 [-1, 1]^A is scaled by `latent_bound` (2): z then covers +-2 standard deviations of the base
 distribution per coordinate (95% of its mass), where the flow was trained, and z = 0, the base's mode,
-maps to the prior's most likely behaviour in each state, which an agent starting near zero repeats.
+maps to the prior's most likely behaviour in each state (PARROT's reading: the image of the base's mode,
+not exactly the mode of p(a | s)), which an agent starting near zero repeats.
 """
 
 from __future__ import annotations
