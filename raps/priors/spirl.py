@@ -57,6 +57,10 @@ class Config(TrainingConfig):
     """SPiRL-CL's hyper-parameters (defaults: SPiRL's Kitchen settings where known, see the module doc)
     on top of the shared loop's (steps, seed, learning rate, held-out share, logging, checkpoints)."""
 
+    steps: int = 10_000
+    """Gradient steps. On 400 scripted kitchen-mixed episodes (360 train) the held-out reconstruction
+    stopped improving by 10,000 steps (MSE 0.020, 0.022 at 40,000) and the prior's held-out likelihood
+    fell behind the state-independent Gaussian's after ~12,000 (it overfits): 10,000 by default."""
     batch_size: int = 128
     """SPiRL's batch size."""
     chunk_length: int = STEPS_PER_DECISION
