@@ -416,6 +416,10 @@ def test_an_archive_holds_the_finished_trials_and_a_sweep_continued_from_it_reru
     files = [p for p in archive.rglob("*") if p.is_file()]
     assert not any("checkpoints" in p.parts or p.suffix in (".pt", ".zip") for p in files)
     assert not any(str(uninterrupted.parent) in p.read_text() for p in files)  # no machine's paths
+    launched = json.loads((uninterrupted / "sweep.json").read_text())["trials"]
+    assert all(spec["cwd"] and Path(spec["cwd"]).is_dir() for spec in launched.values())
+    archived = json.loads((archive / "sweep.json").read_text())["trials"]
+    assert set(archived) == set(launched) and not any("cwd" in spec for spec in archived.values())
     assert _rows(archive / "results.csv") == _rows(uninterrupted / "results.csv")
     assert (out / "REPORT.md").exists() and str(uninterrupted.parent) not in (out / "REPORT.md").read_text()
     # Continued on "another machine": the archive copied into a new storage; nothing runs again.
@@ -452,3 +456,13 @@ def test_archiving_merges_into_an_earlier_archive_and_refuses_another_experiment
     with pytest.raises(ValueError, match="is not an archive of this experiment"):
         archive_sweep(other, out)
     assert (out / "sweep" / "trials" / dropped / "done.json").exists()  # untouched
+
+
+def test_trials_run_where_the_sweep_was_started(tmp_path):
+    """Relative paths in an experiment file (a prior's directory) mean the same in a trial's raps train
+    as where the sweep validated them: its processes run in the sweep's launch directory."""
+    from raps.sweep.trial import launch_dir
+
+    assert launch_dir({"cwd": str(tmp_path)}) == str(tmp_path)
+    assert launch_dir({"cwd": str(tmp_path / "not-on-this-node")}) is None  # then Ray's working dir
+    assert launch_dir({}) is None  # a sweep started before the launch directory was recorded

@@ -20,6 +20,7 @@ names no machine's paths."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import time
@@ -41,6 +42,15 @@ def _portable(text: str, directory: Path) -> str:
 def _copy_text(src: Path, dst: Path, directory: Path) -> None:
     dst.parent.mkdir(parents=True, exist_ok=True)
     dst.write_text(_portable(src.read_text(), directory))
+
+
+def _copy_sweep_record(directory: Path, building: Path) -> None:
+    """sweep.json without the machine's launch directory of each trial (where its processes ran)."""
+    sweep = json.loads(_portable((directory / "sweep.json").read_text(), directory))
+    for spec in (sweep.get("trials") or {}).values():
+        if isinstance(spec, dict):
+            spec.pop("cwd", None)
+    trial_files.write_json(building / "sweep.json", sweep)
 
 
 def _done_trials(directory: Path, sweep: dict) -> list[str]:
@@ -87,7 +97,7 @@ def archive_sweep(directory: Path, out: Path) -> Path:
         for name in _TOP:
             if (directory / name).exists():
                 _copy_text(directory / name, building / name, directory)
-        _copy_text(directory / "sweep.json", building / "sweep.json", directory)
+        _copy_sweep_record(directory, building)
         (building / "runs").mkdir(exist_ok=True)
         write_results(building)
     except BaseException:

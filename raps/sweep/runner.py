@@ -243,6 +243,8 @@ def _trial_spec(trial: Trial, runs: Path) -> dict:
         "cpus": trial.cpus,
         "task": trial.overrides.get("task", "metaworld-drawer-close"),
         "evaluations": [asdict(e) for e in trial.evaluations],
+        # Relative paths in the file (a prior's directory) resolve where the sweep was started.
+        "cwd": str(Path.cwd()),
     }
 
 

@@ -234,6 +234,14 @@ def trial_reproducible(spec: dict, run: Path) -> bool:
     return "--no-reproducible" not in spec["argv"]
 
 
+def launch_dir(spec: dict) -> str | None:
+    """Where a trial's processes run: the directory `raps sweep` was started from, so that relative
+    paths in the experiment file (a prior's directory) mean the same as where the sweep validated
+    them; None (Ray's working directory) on a node that lacks it."""
+    where = spec.get("cwd")
+    return where if where and Path(where).is_dir() else None
+
+
 def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
     argv = [sys.executable, "-m", "raps.cli", "train", *spec["argv"], "--run-dir", str(run), "--no-progress"]
     if resume:
@@ -245,6 +253,7 @@ def _start(spec: dict, run: Path, resume: bool, log_file) -> subprocess.Popen:
         stdout=log_file,
         stderr=subprocess.STDOUT,
         env=child_env(spec["cpus"], trial_reproducible(spec, run)),
+        cwd=launch_dir(spec),
         preexec_fn=_die_with_parent,
     )
 
@@ -306,7 +315,7 @@ def _run_evaluations(spec: dict, run: Path, state: Path, log_file) -> dict:
         log_file.flush()
         rc = subprocess.call(
             argv, stdout=log_file, stderr=subprocess.STDOUT,
-            env=child_env(spec["cpus"], trial_reproducible(spec, run)),
+            env=child_env(spec["cpus"], trial_reproducible(spec, run)), cwd=launch_dir(spec),
             preexec_fn=_die_with_parent,
         )  # fmt: skip
         out = ev.output(run, spec["task"])
