@@ -249,6 +249,11 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert r_close.holds == "inconclusive", r_close
     # Seeded: the same statistic twice.
     assert evaluate_claims([more], list(grid), grid, close)[0].statistic == r_close.statistic
+    # A sweep in progress: undecided until every task of the grid has finished runs on both sides.
+    (partial,) = evaluate_claims([more], list(grid), grid, [r for r in records if r.params["task"] < "t30"])
+    assert partial.holds == "inconclusive" and "10 of 40 tasks lack finished runs" in partial.statistic
+    raw_only = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
+    assert evaluate_claims([more], list(grid), grid, raw_only)[0].holds == "inconclusive"
 
 
 def test_claims_across_tasks_are_checked():

@@ -336,7 +336,8 @@ def evaluate_claims(
     for claim in claims:
         metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
         if "across" in claim:
-            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done]))
+            tasks = [param_text(fields.plain(v)) for v in grid.get("task", [])]
+            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done], tasks))
             continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
@@ -423,9 +424,11 @@ def _verdict(claim, test, metric, over, holds, groups, counts, details, compared
     return ClaimResult(claim["claim"], test, statistic, runs, verdict, details)
 
 
-def _across_tasks(claim: dict, trials) -> ClaimResult:
+def _across_tasks(claim: dict, trials, grid_tasks: list[str]) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
-    (left minus right, paired by task, for two sides), its interval from resampling the tasks."""
+    (left minus right, paired by task, for two sides), its interval from resampling the tasks. Decided
+    only once every task of the grid has finished runs on each side (until then the statistic is of
+    the tasks so far, and the verdict inconclusive)."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
@@ -445,6 +448,10 @@ def _across_tasks(claim: dict, trials) -> ClaimResult:
     verdict = _decide(iv.low, iv.high, op, target, claim.get("tolerance", 0.1))
     n = len(tasks)
     statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}"
+    missing = [t for t in grid_tasks if t not in tasks]
+    if missing and verdict != INCONCLUSIVE:
+        verdict = INCONCLUSIVE
+        statistic += f" (so far: {len(missing)} of {len(grid_tasks)} tasks lack finished runs on a side)"
     statistic += f"; left {left_means.mean():.2f} ({left_means.sum():.1f} of {n} tasks)"
     if two_sides:
         statistic += f", right {right_means.mean():.2f} ({right_means.sum():.1f} of {n} tasks)"
