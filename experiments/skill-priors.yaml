@@ -77,13 +77,15 @@ scales:
   full:
     # From 64x64 pixels (the priors still condition on the state), SAC (RAD's setting) with the budgets
     # of kitchen-single's full SAC: 250k primitive steps, 1M raw control periods for PARROT and SPiRL
-    # (100k skills of 10 periods), as its raw arm.
+    # (100k skills of 10 periods), as its raw arm. SPiRL's SAC reads the state for its KL to the skill
+    # prior from the replay buffer, so its arm learns from state (the paper's vision-based SPiRL-CL is
+    # the authors' code).
     base: {algo: sac, obs: pixels, eval_every: 10000, log_every: 5000, eval_episodes: 5, checkpoint_every: 50000}
     when:
       - if: {control: primitives}
         set: {total_steps: 250000}
       - if: {control: spirl}
-        set: {total_steps: 100000, eval_every: 1000, log_every: 500}
+        set: {total_steps: 100000, eval_every: 1000, log_every: 500, obs: state}
       - if: {control: parrot}
         set: {total_steps: 1000000}
     resources: {cpus: 4, gpus: 0.5}

@@ -86,6 +86,12 @@ def _validate_prior(cfg: TrainConfig) -> None:
                 f"prior is for control in {list(PRIOR_CONTROLS)} only; control={cfg.control!r} takes none"
             )
         return
+    if cfg.control == "spirl" and cfg.algo == "sac" and cfg.obs != "state":
+        raise ValueError(
+            "control='spirl' with algo='sac' trains PriorSAC, whose KL to the skill prior p(z|s) reads the "
+            "state from the replay buffer's observations: it needs obs='state' (got obs="
+            f"{cfg.obs!r})"
+        )
     info = read_info(cfg.prior)
     suite = cfg.task.split("-", 1)[0]
     if info.method != cfg.control or info.suite != suite:

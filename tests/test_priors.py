@@ -237,6 +237,8 @@ def test_train_config_prior_is_required_and_checked(parrot_dir):
         validate(TrainConfig(task=TASK, control="spirl", prior=str(parrot_dir)))
     with pytest.raises(ValueError, match="prior must be a prior directory"):
         validate(TrainConfig(task=TASK, control="parrot", prior=""))
+    with pytest.raises(ValueError, match="PriorSAC.*needs obs='state'"):  # before anything is built
+        validate(TrainConfig(task=TASK, control="spirl", algo="sac", obs="pixels", prior=str(parrot_dir)))
     cfg = TrainConfig(task=TASK, control="parrot", prior=str(parrot_dir))
     validate(cfg)
     assert derive(cfg).horizon == 280
