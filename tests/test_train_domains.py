@@ -5,6 +5,7 @@ by `train`, `raps train` and `raps sweep --dry-run`."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import typing
 
@@ -102,6 +103,11 @@ def no_env(monkeypatch):
 
     def refuse(*args, **kwargs):
         raise AssertionError("an env was built: validation let a bad value through")
+
+    # Imported before anything is patched: a module first imported below would bind the patched
+    # make_env by its `from raps.agents.common import make_env` and keep it after the test.
+    for module in ("raps.agents.dreamer.trainer", "raps.agents.sb3.trainer", "raps.train"):
+        importlib.import_module(module)
 
     monkeypatch.setattr(raps, "make", refuse)
     monkeypatch.setattr("raps.agents.common.make_env", refuse)
