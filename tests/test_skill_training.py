@@ -61,6 +61,7 @@ def test_raps_tasks_lists_each_suites_controls(capsys):
     from raps.cli import main
 
     assert main(["tasks", "--controls", "--suite", "kitchen"]) == 0
-    assert capsys.readouterr().out.strip() == "kitchen: primitives, raw, joint_velocity, vices, dmp, spirl, parrot"
+    kitchen = "kitchen: primitives, raw, joint_velocity, vices, dmp, spirl, parrot"
+    assert capsys.readouterr().out.strip() == kitchen
     assert main(["tasks", "--controls", "--suite", "metaworld"]) == 0
     assert capsys.readouterr().out.strip() == "metaworld: primitives, raw, vices, dmp, spirl, parrot"
