@@ -105,8 +105,10 @@ def test_bad_input_names_value_and_allowed(tmp_path, capsys):
         collect(Collect(arg_noise=-1.0, data_path=tmp_path))
     with pytest.raises(ValueError, match="--source policy needs --policy RUN_DIR"):
         collect(Collect(source="policy", data_path=tmp_path))
-    with pytest.raises(ValueError, match=r"'metaworld-box-close' has no plan file in .*; tasks with plans: "):
-        collect(Collect(task="metaworld-box-close", source="plans", data_path=tmp_path))
+    # bin-picking: the one task no committed plan solves (docs/results/metaworld-50/PLANS.md)
+    no_plan = r"'metaworld-bin-picking' has no plan file in .*; tasks with plans: "
+    with pytest.raises(ValueError, match=no_plan):
+        collect(Collect(task="metaworld-bin-picking", source="plans", data_path=tmp_path))
     assert main(["data", "check", "raps/none-v0", "--data-path", str(tmp_path)]) == 2
     assert "dataset 'raps/none-v0' is not in" in capsys.readouterr().err
     with pytest.raises(ValueError, match="is not a run directory"):
