@@ -34,7 +34,7 @@ claims:
 scales:
   cpu:
     # RL on Door did not fit a 2-core CPU under robosuite's controller (README, known limits; with the
-    # lean OSC, cross-robot-rl.yaml learns it): this cpu scale clones the scripted
+    # lean OSC, cross-robot-rl.yaml runs RL on it): this cpu scale clones the scripted
     # XArm7 solution instead (300 demonstrations from offset starts, 5,000 behaviour-cloning steps, no
     # RL update; docs/reproduction.md), which tests the transfer pipeline, not learning (~15 min).
     base: {algo: sac, obs: state, total_steps: 5, sac.learning_starts: 100, sac.demos: 300,
