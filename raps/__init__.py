@@ -127,17 +127,9 @@ def make(
 def _check_prior(task: str, control: str, prior) -> None:
     """Before anything is built: a prior control has a prior, other controls none, and a prior directory
     is one trained on the task's suite for this control (sizes are checked once the task is built)."""
-    from raps.controls.prior import PRIOR_CONTROLS
+    from raps.env import _check_prior_given
 
-    if control in PRIOR_CONTROLS and prior is None:
-        raise ValueError(
-            f"control={control!r} runs a learned behaviour prior: give prior=PATH, a directory written by "
-            f"`raps prior train --method {control}`"
-        )
-    if control not in PRIOR_CONTROLS and prior is not None:
-        raise ValueError(
-            f"prior= applies to control in {list(PRIOR_CONTROLS)} only; control={control!r} takes none"
-        )
+    _check_prior_given(control, prior)
     if isinstance(prior, (str, os.PathLike)):
         from raps.priors.base import read_info
 
