@@ -434,6 +434,24 @@ def test_an_archive_holds_the_finished_trials_and_a_sweep_continued_from_it_reru
     assert _rows(storage / "tiny-cpu" / "results.csv") == _rows(uninterrupted / "results.csv")
 
 
+def test_an_archive_keeps_a_runs_prior_as_given_without_the_machines_absolute_path(uninterrupted, tmp_path):
+    from raps.sweep.archive import archive_sweep
+
+    sweep = tmp_path / "sweeps" / uninterrupted.name
+    shutil.copytree(uninterrupted, sweep)
+    config_file = sorted((sweep / "runs").glob("*/config.json"))[0]
+    config = json.loads(config_file.read_text())
+    where = "/machine/only/launch/priors/parrot-kitchen-mixed"
+    given = {"path": "priors/parrot-kitchen-mixed", "prior_json_sha256": "ab" * 32}
+    config["prior"] = {**given, "absolute": where}
+    config_file.write_text(json.dumps(config, indent=2))
+    archive = archive_sweep(sweep, tmp_path / "docs")
+    archived = json.loads((archive / "runs" / config_file.parent.name / "config.json").read_text())
+    assert archived["prior"] == given
+    assert archived["config"] == config["config"]
+    assert not any(where in p.read_text() for p in archive.rglob("*") if p.is_file())
+
+
 def test_archiving_merges_into_an_earlier_archive_and_refuses_another_experiment(uninterrupted, tmp_path):
     from raps.sweep.archive import archive_sweep
 

@@ -53,6 +53,16 @@ def _copy_sweep_record(directory: Path, building: Path) -> None:
     trial_files.write_json(building / "sweep.json", sweep)
 
 
+def _copy_run_config(src: Path, dst: Path, directory: Path) -> None:
+    """config.json without the machine's absolute path of the run's prior (the path as given, relative to
+    where the sweep started, and the prior.json hash that a resume checks stay)."""
+    config = json.loads(_portable(src.read_text(), directory))
+    if isinstance(config.get("prior"), dict):
+        config["prior"].pop("absolute", None)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text(json.dumps(config, indent=2))
+
+
 def _done_trials(directory: Path, sweep: dict) -> list[str]:
     return [t for t in sweep["trials"] if (directory / "trials" / t / trial_files.DONE).exists()]
 
@@ -63,7 +73,9 @@ def _copy_trial(src_dir: Path, dst_dir: Path, tid: str, directory: Path, dst_id:
         _copy_text(src_dir / "trials" / tid / name, dst_dir / "trials" / dst_id / name, directory)
     run = src_dir / "runs" / tid
     for path in [run / n for n in _RUN_FILES] + sorted(run.glob("eval_*.json")):
-        if path.exists():
+        if path.name == "config.json" and path.exists():
+            _copy_run_config(path, dst_dir / "runs" / dst_id / path.name, directory)
+        elif path.exists():
             _copy_text(path, dst_dir / "runs" / dst_id / path.name, directory)
 
 
