@@ -25,6 +25,7 @@ from __future__ import annotations
 import ctypes
 import os
 import platform
+import subprocess
 import sys
 import warnings
 
@@ -332,3 +333,19 @@ def write_run_record(run, status: dict, resumed: bool) -> dict:
     tmp.write_text(json.dumps({"launches": [*launches, launch]}, indent=2))
     tmp.replace(path)
     return launch
+
+
+def source_commit() -> str | None:
+    """The git commit of the installed raps source where it is a checkout (None otherwise): what the
+    records of plans, datasets and priors name as the code that made them."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=os.path.dirname(os.path.abspath(__file__)),
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (out.stdout.strip() or None) if out.returncode == 0 else None

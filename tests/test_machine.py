@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -130,3 +131,10 @@ def test_a_resume_on_another_kernel_path_warns(tmp_path, monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         machine.write_run_record(tmp_path, status, resumed=True)  # same machine again: no warning
+
+
+def test_source_commit_is_this_checkouts_head():
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
+    )
+    assert machine.source_commit() == head.stdout.strip()

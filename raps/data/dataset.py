@@ -308,7 +308,7 @@ def collect(o: Collect) -> dict[str, dict]:
 
 def _metadata(o: Collect, task: str, layout: str, ids: dict, episodes: list[Episode], facts) -> dict:
     import raps
-    from raps.plan.record import _commit
+    from raps.machine import source_commit
 
     return {
         "format": FORMAT,
@@ -327,7 +327,7 @@ def _metadata(o: Collect, task: str, layout: str, ids: dict, episodes: list[Epis
         "subtasks": list(subtask_names(task)),
         "layouts": ids,
         "raps_version": raps.__version__,
-        "commit": _commit(),
+        "commit": source_commit(),
     }
 
 

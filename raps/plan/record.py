@@ -11,13 +11,13 @@ physics state at the end of the replay: a later replay on the same software comp
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from raps import machine
 from raps.plan import snapshot
 from raps.plan.rollouts import EnvSpec, ranking
 from raps.plan.search import PlannerConfig, search
@@ -73,20 +73,6 @@ def run_actions(spec: EnvSpec, actions: np.ndarray, video_size: int | None = Non
         env.close()
 
 
-def _commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return (out.stdout.strip() or None) if out.returncode == 0 else None
-
-
 def plan(spec: EnvSpec, cfg: PlannerConfig) -> dict:
     """Plan, check the result from a fresh reset, and return the plan file's contents (a dict)."""
     import raps
@@ -122,7 +108,7 @@ def plan(spec: EnvSpec, cfg: PlannerConfig) -> dict:
         "planner": {**asdict(cfg), "algorithm": "cem", "ranked_by": rank},
         "final_physics_sha256": checked.final_physics_sha256,
         "raps_version": raps.__version__,
-        "commit": _commit(),
+        "commit": machine.source_commit(),
     }
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -88,21 +87,6 @@ def prepare_directory(out_dir: Path, resume: bool) -> dict | None:
     return None
 
 
-def commit() -> str | None:
-    """The git commit of the installed source, where it is a checkout."""
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return (out.stdout.strip() or None) if out.returncode == 0 else None
-
-
 def base_record(method: str, config, dataset, **dims) -> dict:
     """prior.json's common part; `dims`: state_dim, action_dim, latent_dim, latent_bound,
     steps_per_decision (and anything else the method records)."""
@@ -116,7 +100,7 @@ def base_record(method: str, config, dataset, **dims) -> dict:
         **dims,
         "seed": int(config.seed),
         "steps_done": 0,
-        "commit": commit(),
+        "commit": machine.source_commit(),
         "machine": machine.describe(),
     }
 
@@ -258,7 +242,6 @@ __all__ = [
     "FitResult",
     "TrainingConfig",
     "base_record",
-    "commit",
     "fit",
     "init_seeded",
     "latest_checkpoint",
