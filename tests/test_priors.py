@@ -283,3 +283,25 @@ def test_raps_prior_train_then_sac_over_parrot(slide_data, tmp_path, capsys):
     saved = json.loads((run / "config.json").read_text())
     assert saved["config"]["prior"] == str(prior)
     assert saved["prior"]["prior_json_sha256"] == read_info(prior).sha256
+
+
+@pytest.mark.train_smoke
+@pytest.mark.parametrize("algo", ["ppo", "dreamer"])
+@pytest.mark.parametrize("method", ["parrot", "spirl"])
+def test_ppo_and_dreamer_train_over_a_prior_control(prior_dirs, method, algo, tmp_path):
+    """Outside SAC a prior control is a plain action space (no KL term): the agent acts in z, the env
+    decodes it, and the run records its prior like SAC's."""
+    from tiny_run import tiny
+
+    from raps.train import train
+
+    info_ = read_info(prior_dirs[method])
+    horizon = 280 // info_.steps_per_decision
+    cfg = tiny(tmp_path / "run", algo, method, total=40, task=TASK, horizon=min(horizon, 10))
+    run = train(dataclasses.replace(cfg, prior=str(prior_dirs[method])))
+    with open(run / "metrics.csv") as f:
+        last = list(csv.DictReader(f))[-1]
+    assert int(last["env_steps"]) >= 40
+    assert int(last["low_level_steps"]) == 40 * info_.steps_per_decision * int(last["env_steps"])
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["prior"]["prior_json_sha256"] == info_.sha256
