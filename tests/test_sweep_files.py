@@ -85,6 +85,41 @@ def test_when_rules_set_fields_for_matching_trials_only():
     assert "--horizon" in next(t for t in exp.trials() if t.params["control"] == "raw").argv
 
 
+def test_extra_grids_add_trials_over_some_axes_and_keep_the_grids_trials_as_they_are():
+    plain = parse(_data(), "cpu")
+    extra = [{"seed": [2, 3], "task": ["metaworld-reach"]}, {"seed": [0, 3], "control": ["raw"]}]
+    exp = parse(_data(extra_grids=extra), "cpu")
+    trials = exp.trials()
+    # The grid's 8 trials first, unchanged (same ids: a sweep of the grid alone is reused as a part of
+    # this one), then reach x both controls x {2, 3} (the axes' order), then raw x seed 3 on
+    # drawer-close (seed 0 and reach's seed 3 raw are already there).
+    assert [t.id for t in trials[:8]] == [t.id for t in plain.trials()]
+    added = [(t.params["task"], t.params["control"], t.params["seed"]) for t in trials[8:]]
+    assert added == [
+        ("metaworld-reach", "primitives", 2),
+        ("metaworld-reach", "primitives", 3),
+        ("metaworld-reach", "raw", 2),
+        ("metaworld-reach", "raw", 3),
+        ("metaworld-drawer-close", "raw", 3),
+    ]
+    assert len({t.id for t in trials}) == len(trials) == 13
+    assert exp.grid["seed"] == [0, 1, 2, 3] and exp.axes == plain.axes
+    assert exp.fingerprint() != plain.fingerprint()
+    # A claim may name a value only an extra grid has; a when rule applies to extra trials too.
+    data = _data(extra_grids=extra, when=[{"if": {"seed": 3}, "set": {"horizon": 10}}])
+    data["claims"] = [{"claim": "x", "left": {"seed": 3}, "op": ">", "right": {"seed": 0}}]
+    assert {t.overrides.get("horizon") for t in parse(data, "cpu").trials() if t.params["seed"] == 3} == {10}
+    for bad, match in (
+        ({"extra_grids": [{"robot": ["UR5e"]}]}, r"extra_grids\[0\] names \['robot'\], not grid axes"),
+        ({"extra_grids": [{}]}, r"extra_grids\[0\] is empty"),
+        ({"extra_grids": {"seed": [4]}}, r"extra_grids must be a list"),
+        ({"extra_grids": [{"task": ["metaworld-nope"]}]}, r"unknown task\(s\) \['metaworld-nope'\]"),
+        ({"extra_grids": [{"seed": []}]}, r"grid axis 'seed' needs a non-empty list"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            parse(_data(**bad), "cpu")
+
+
 def test_variants_are_named_sets_of_fields_on_the_variant_axis():
     variants = {
         "sac": {"algo": "sac"},

@@ -8,6 +8,8 @@ grid:                               # axes; their product is the trials (any fie
   task: [metaworld-drawer-close, metaworld-sweep-into]
   control: [primitives, raw]
   seed: [0, 1, 2]
+extra_grids:                        # more trials, where the grid's product is too many: each a grid
+  - {seed: [3, 4], task: [metaworld-sweep-into]}  # over some axes; the others take the grid's values
 when:                               # settings for some trials, applied in order
   - if: {control: raw}
     set: {eval_every: 5000}
@@ -47,10 +49,11 @@ from raps.sweep.trial import Evaluation
 SCALES = ("cpu", "full")
 TOP_KEYS = (
     "name", "description", "base", "grid", "when", "resources", "max_failures", "replicates",
-    "evaluations", "claims", "scales", "variants",
+    "evaluations", "claims", "scales", "variants", "extra_grids",
 )  # fmt: skip
 SCALE_KEYS = (
     "description", "base", "grid", "when", "resources", "max_failures", "evaluations", "claims", "variants",
+    "extra_grids",
 )  # fmt: skip
 RESOURCE_KEYS = ("cpus", "gpus")
 EVAL_KEYS = ("name", "task", "robot", "seed", "episodes", "checkpoint")
@@ -85,6 +88,7 @@ class Experiment:
     description: str
     base: dict[str, Any]
     grid: dict[str, list[Any]]
+    """Each axis's values: the grid's, then those only `extra_grids` add."""
     when: list[dict[str, dict[str, Any]]]
     variants: dict[str, dict[str, Any]]
     """Variant name -> the fields it sets (the values of the grid axis `variant`)."""
@@ -96,6 +100,9 @@ class Experiment:
     claims: list[dict] = field(default_factory=list)
     source: str = ""
     """The file's text, kept with the sweep."""
+    grids: tuple[dict[str, list[Any]], ...] = ()
+    """The products whose union is the trials: the grid, then each of `extra_grids` completed with the
+    grid's values of the axes it leaves out (empty: the grid alone)."""
 
     @property
     def axes(self) -> list[str]:
@@ -122,7 +129,7 @@ def _merge(name: str, top: dict, scale: dict) -> dict:
         elif key in ("base", "grid", "resources", "variants"):
             _mapping(value, f"{name}: scales.{key}")
             top[key] = {**_mapping(top[key], f"{name}: {key}"), **value}
-        elif key in ("when", "claims", "evaluations"):
+        elif key in ("when", "claims", "evaluations", "extra_grids"):
             top[key] = list(top[key] or []) + list(value or [])  # the scale's come after the file's
         else:
             top[key] = value
@@ -165,7 +172,9 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
     base = {k: fields.check_value(k, v) for k, v in _mapping(merged.get("base"), f"{where}: base").items()}
     raw_grid = _mapping(merged.get("grid"), f"{where}: grid")
     variants = _variants(_mapping(merged.get("variants"), f"{where}: variants"), raw_grid, base, where)
-    grid = _grid(raw_grid, base, where, variants)
+    main_grid = _grid(raw_grid, base, where, variants)
+    grids = (main_grid, *_extra_grids(merged.get("extra_grids"), main_grid, base, where, variants))
+    grid = {axis: _union(g[axis] for g in grids) for axis in main_grid}
     cpus, gpus = _resources(_mapping(merged.get("resources"), f"{where}: resources"), where)
     max_failures = merged.get("max_failures", 1)
     if not isinstance(max_failures, int) or isinstance(max_failures, bool) or max_failures < 0:
@@ -189,6 +198,7 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
         evaluations=_evaluations(merged.get("evaluations") or [], where),
         claims=list(merged.get("claims") or []),
         source=source,
+        grids=grids if len(grids) > 1 else (),
     )
     from raps.sweep.claims import check_claims
 
@@ -280,6 +290,38 @@ def _grid(grid: dict, base: dict, where: str, variants: dict | None = None) -> d
     return out
 
 
+def _extra_grids(items, grid: dict, base: dict, where: str, variants: dict) -> list[dict[str, list]]:
+    if items is None:
+        return []
+    if not isinstance(items, list):
+        raise ValueError(f"{where}: extra_grids must be a list of grids ({{axis: [values]}}), got {items!r}")
+    out = []
+    for i, item in enumerate(items):
+        item = _mapping(item, f"{where}: extra_grids[{i}]")
+        if not item:
+            raise ValueError(f"{where}: extra_grids[{i}] is empty; give some axes' values")
+        unknown = [axis for axis in item if axis not in grid]
+        if unknown:
+            raise ValueError(
+                f"{where}: extra_grids[{i}] names {unknown}, not grid axes; axes: {list(grid)} (an extra "
+                "grid varies the grid's own axes)"
+            )
+        checked = _grid(item, base, f"{where}: extra_grids[{i}]", variants)
+        out.append({axis: checked.get(axis, values) for axis, values in grid.items()})
+    return out
+
+
+def _union(lists) -> list:
+    out, seen = [], set()
+    for values in lists:
+        for value in values:
+            key = json.dumps(fields.plain(value), sort_keys=True)
+            if key not in seen:
+                seen.add(key)
+                out.append(value)
+    return out
+
+
 def _resources(resources: dict, where: str) -> tuple[float, float]:
     _unknown_keys(resources, RESOURCE_KEYS, f"{where}: resources")
     cpus, gpus = resources.get("cpus", 1), resources.get("gpus", 0)
@@ -362,8 +404,13 @@ def trial_id(params: dict[str, Any], overrides: dict[str, Any], evaluations=()) 
 def _expand(exp: Experiment) -> list[Trial]:
     from raps.train import validate
 
-    trials = []
-    for values in itertools.product(*exp.grid.values()):
+    trials, seen = [], set()
+    products = itertools.chain.from_iterable(itertools.product(*g.values()) for g in exp.grids or (exp.grid,))
+    for values in products:
+        key = json.dumps([fields.plain(v) for v in values], sort_keys=True)
+        if key in seen:  # an extra grid repeating a trial of the grid (or of an earlier extra grid)
+            continue
+        seen.add(key)
         params = dict(zip(exp.grid, values))
         variant = exp.variants.get(params.get(fields.VARIANT_AXIS), {})
         overrides = {**exp.base, **variant, **{a: v for a, v in params.items() if a != fields.VARIANT_AXIS}}
