@@ -1,6 +1,7 @@
 """SAC's options beyond the paper: demonstrations, behaviour cloning, primitive exploration."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,6 +72,43 @@ def test_demonstrations_from_offset_starts(tmp_path):
     assert len({tuple(np.round(s, 4)) for s in starts}) == 3
     with pytest.raises(ValueError, match="demo_start_noise must be between 0 and 0.5"):
         train(dataclasses.replace(base, sac=dataclasses.replace(sac, demo_start_noise=2.0)))
+
+
+PLANS = Path(__file__).resolve().parents[1] / "docs/results/metaworld-50/plans"
+
+
+@pytest.mark.train_smoke
+def test_demonstrations_from_the_planners_solutions(tmp_path):
+    """sac.demo_plans: the committed plans of a task with no scripted solution replay as demonstrations
+    at the run's placement (task_seed 42), cycled over the episodes, and fail clearly elsewhere."""
+    import dataclasses
+    import pickle
+
+    from raps.scripted import solutions
+
+    task = "metaworld-button-press-wall"
+    assert task not in solutions()
+    plans = sorted(p.name for p in PLANS.glob("button-press-wall-t42*.json"))
+    base = tiny(tmp_path / "p", "sac", "primitives", total=5, task=task, horizon=5)
+    sac = dataclasses.replace(base.sac, demos=2, demo_plans=str(PLANS), learning_starts=100)
+    cfg = dataclasses.replace(base, task_seed=42, sac=sac)
+    run = train(cfg)
+    demos = json.loads((run / "demos.json").read_text())
+    steps = len(json.loads((PLANS / plans[0]).read_text())["actions"])
+    assert demos["source"] == plans[:1] and demos["successes"] == 2 and demos["env_steps"] == 2 * steps
+    with open(run / "checkpoints" / "step_5" / "replay_buffer.pkl", "rb") as f:
+        buffer = pickle.load(f)
+    assert buffer.rewards[: 2 * steps].max() == 1.0  # the sparse success reward the plans earned
+    saved = json.loads((run / "config.json").read_text())["config"]
+    assert saved["sac"]["demo_plans"] == str(PLANS)
+    for change, match in (
+        ({"task_seed": 7}, r"no successful plan .* at task seed 7 .*none is for this task at this placement"),
+        ({"horizon": 2}, rf"its plans there take \[{steps}\] decisions, more than the horizon 2"),
+        ({"sac": dataclasses.replace(sac, demo_plans=str(tmp_path / "none"))}, "is not a directory"),
+        ({"sac": dataclasses.replace(sac, demos=0)}, "act on demonstrations: set sac.demos > 0"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            train(dataclasses.replace(cfg, run_dir=tmp_path / "bad", **change))
 
 
 def test_primitive_exploration_replaces_the_primitive_choice(tmp_path):

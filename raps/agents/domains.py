@@ -249,6 +249,7 @@ SAC: dict[str, Domain] = {
     "gamma": DISCOUNT,
     "demos": COUNT,
     "demo_start_noise": Real(0, 0.5, what="between 0 and 0.5 (m)"),
+    "demo_plans": Rule("a directory of plan files (raps plan --save) or None", _path),
     "bc_steps": COUNT,
     "bc_learning_rate": RATE,
     "her": Flag(),

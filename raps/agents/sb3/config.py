@@ -42,6 +42,10 @@ class SACConfig:
     """Each demonstration starts with the hand moved by a uniform random offset of up to this many m per
     axis (reset option `start_offset`), so that the demonstrations cover more start states than the
     scene's one reset pose (0: from the reset pose)."""
+    demo_plans: str | None = None
+    """A directory of planner solutions (`raps plan --save`, e.g. docs/results/metaworld-50/plans) to
+    demonstrate instead of the scripted solution: the task's successful plans at the run's placement
+    (task_seed, else seed) that fit its horizon, cycled over the `demos` episodes."""
     bc_steps: int = 0
     """Gradient steps of behaviour cloning (squared error of the actor's deterministic action to the
     demonstrated one) before SAC starts, on the demonstrations only (0: none)."""

@@ -1,5 +1,6 @@
-"""Demonstrations for SAC (`sac.demos`): the task's scripted primitive solution, run before training,
-into the replay buffer (and the self-imitation store), then optionally behaviour cloning on them."""
+"""Demonstrations for SAC (`sac.demos`): the task's scripted primitive solution (or the planner's saved
+solutions, `sac.demo_plans`), run before training, into the replay buffer (and the self-imitation store),
+then optionally behaviour cloning on them."""
 
 from __future__ import annotations
 
@@ -33,16 +34,15 @@ def record_demonstrations(
     """Run the task's scripted solution `demos.episodes` times and store every transition in the replay
     buffer, as SAC's own collection would. Returns the stats and the successful episodes' observations
     and actions (what behaviour cloning fits)."""
-    from raps.scripted import solutions
-
-    script = solutions()[cfg.task]
     env = venv.envs[0].unwrapped  # the script reads the env it drives (its arm, its codec)
+    scripts, sources = _scripts(cfg, demos, env)
     self_imitation = bool(cfg.sac.self_imitation)
     t0 = time.perf_counter()
     steps = low = successes = 0
     seen_obs, seen_actions = [], []
     rng = np.random.default_rng([cfg.seed, 7])  # the demonstrations' own generator (start offsets)
-    for _ in range(demos.episodes):
+    for episode in range(demos.episodes):
+        script = scripts[episode % len(scripts)]
         if demos.start_noise:
             venv.set_options({"start_offset": rng.uniform(-demos.start_noise, demos.start_noise, 3)})
         obs = venv.reset()
@@ -70,6 +70,7 @@ def record_demonstrations(
             seen_obs += episode_obs
             seen_actions += episode_actions
     stats = {
+        "source": sources,
         "episodes": demos.episodes,
         "successes": successes,
         "env_steps": steps,
@@ -79,6 +80,19 @@ def record_demonstrations(
     if demos.bc_steps and not seen_obs:
         raise RuntimeError(f"none of the {demos.episodes} demonstrations succeeded: nothing to clone")
     return stats, np.asarray(seen_obs), np.asarray(seen_actions)
+
+
+def _scripts(cfg: TrainConfig, demos: Demonstrations, env) -> tuple[list, list[str]]:
+    """What the demonstrations run, in turn (the scripted solution, or each plan's action sequence), and
+    their names (`scripted`, or the plan files')."""
+    if not demos.plans:
+        from raps.scripted import solutions
+
+        return [solutions()[cfg.task]], ["scripted"]
+    from raps.agents.sb3.options import demonstration_plans
+
+    plans = demonstration_plans(cfg, env.horizon)
+    return [lambda _env, actions=plan["actions"]: iter(actions) for plan in plans], [p["file"] for p in plans]
 
 
 def clone_behaviour(model, obs: np.ndarray, actions: np.ndarray, steps: int, lr: float) -> dict:

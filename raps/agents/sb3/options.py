@@ -179,18 +179,21 @@ class Her(OptionGroup):
 
 @dataclass(frozen=True)
 class Demonstrations(OptionGroup):
-    """`episodes` runs of the task's scripted solution into the replay buffer (from starts moved by up to
-    `start_noise` m), then `bc_steps` of behaviour cloning at `bc_learning_rate`."""
+    """`episodes` runs of the task's scripted solution (or of the planner's solutions in `plans`) into the
+    replay buffer (from starts moved by up to `start_noise` m), then `bc_steps` of behaviour cloning at
+    `bc_learning_rate`."""
 
     feature: ClassVar[str] = "sac.demos"
     episodes: int
     start_noise: float
     bc_steps: int
     bc_learning_rate: float
+    plans: str | None = None
 
     @classmethod
     def of(cls, sac: SACConfig) -> Demonstrations:
-        return cls(sac.demos, sac.demo_start_noise, sac.bc_steps, sac.bc_learning_rate)
+        plans = getattr(sac, "demo_plans", None)  # absent from configs saved before it existed
+        return cls(sac.demos, sac.demo_start_noise, sac.bc_steps, sac.bc_learning_rate, plans)
 
     @property
     def enabled(self) -> bool:
@@ -205,22 +208,57 @@ class Demonstrations(OptionGroup):
         lr = self.bc_learning_rate
         if not isinstance(lr, (int, float)) or not 0.0 < lr < float("inf"):
             raise ValueError(f"sac.bc_learning_rate must be a positive number, got {lr!r}")
-        if not self.episodes and (self.bc_steps or self.start_noise):
-            raise ValueError("sac.bc_steps and sac.demo_start_noise act on demonstrations: set sac.demos > 0")
+        if not self.episodes and (self.bc_steps or self.start_noise or self.plans):
+            raise ValueError(
+                "sac.bc_steps, sac.demo_start_noise and sac.demo_plans act on demonstrations: set "
+                "sac.demos > 0"
+            )
 
     def check_task(self, cfg: TrainConfig, horizon: Callable[[], int]) -> None:
         import raps
         from raps.scripted import solutions
 
+        source = "the planner's solutions" if self.plans else "the suite's scripted solutions"
         if cfg.dummy != "3dof" or cfg.primitive_set is not None:
             raise ValueError(
-                "sac.demos runs the suite's scripted solutions, written for its own primitive set and the "
-                "3-DOF dummy; drop sac.demos or dummy/primitive_set"
+                f"sac.demos runs {source}, written for its own primitive set and the 3-DOF dummy; drop "
+                "sac.demos or dummy/primitive_set"
             )
+        if self.plans:
+            demonstration_plans(cfg, horizon())
+            return
         tasks = raps.list_tasks()
         scripted = sorted(t for t in solutions() if t in tasks)
         if cfg.task not in scripted:
             raise ValueError(f"sac.demos: no scripted solution for {cfg.task!r}; scripted tasks: {scripted}")
+
+
+def demonstration_plans(cfg: TrainConfig, horizon: int) -> list[dict]:
+    """The plans `sac.demo_plans` demonstrates for this run: the task's, at its placement (task_seed,
+    else seed), within `horizon` decisions; a clear error where there are none."""
+    from pathlib import Path
+
+    from raps.plan.record import plans_for
+
+    directory = Path(cfg.sac.demo_plans)
+    if not directory.is_dir():
+        raise ValueError(f"sac.demo_plans: {str(directory)!r} is not a directory of plan files")
+    placement = cfg.seed if cfg.task_seed is None else cfg.task_seed
+    found = plans_for(directory, cfg.task, placement, max_steps=horizon)
+    if not found:
+        longer = plans_for(directory, cfg.task, placement)
+        why = (
+            f"its plans there take {sorted({len(p['actions']) for p in longer})} decisions, more than the "
+            f"horizon {horizon}"
+            if longer
+            else "none is for this task at this placement"
+        )
+        raise ValueError(
+            f"sac.demo_plans: no successful plan in {str(directory)!r} for {cfg.task} at task seed "
+            f"{placement} within {horizon} decisions ({why}); `raps plan {cfg.task} --task-seed "
+            f"{placement} --save FILE` makes one"
+        )
+    return found
 
 
 @dataclass(frozen=True)
