@@ -423,7 +423,8 @@ def _prior(options, _args: Sequence[str]) -> int:
     if not isinstance(options, Train):
         info = read_info(options.prior)
         keys = ("method", "dataset", "state_dim", "action_dim", "latent_dim", "latent_bound")
-        keys += ("steps_per_decision", "steps_done", "seed", "held_out", "cost", "commit", "machine")
+        keys += ("steps_per_decision", "steps_done", "seed", "held_out", "cost", "weights_sha256", "commit")
+        keys += ("machine",)
         record = info.record
         print(
             json.dumps(

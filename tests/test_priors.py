@@ -20,6 +20,7 @@ from prior_fixtures import DATASET, TASK, data_path_kept, small_parrot
 import raps
 from raps.priors import METHODS, load_prior, read_info, train_prior
 from raps.priors.data import MIN_STD, Normaliser, load_dataset, split_episodes
+from raps.priors.training import weights_sha256
 
 #: The session fixtures (shared with tests/test_parrot.py).
 slide_data, parrot_dir = prior_fixtures.slide_data, prior_fixtures.parrot_dir
@@ -115,6 +116,10 @@ def test_resume_equals_an_uninterrupted_run(slide_data, tmp_path):
     assert resumed.held_out == whole.held_out
     record = json.loads((tmp_path / "split" / "prior.json").read_text())
     assert record["steps_done"] == 40 and record["config"]["steps"] == 40
+    # The weights' hash says "the same prior" across trainings, unlike prior.json's own (its timings).
+    whole_record = json.loads((tmp_path / "whole" / "prior.json").read_text())
+    assert record["weights_sha256"] == whole_record["weights_sha256"] == weights_sha256(b)
+    assert weights_sha256({**b, "x": torch.zeros(1)}) != record["weights_sha256"]
     assert (tmp_path / "split" / "checkpoints" / "step_40.pt").is_file()
     assert any((tmp_path / "split" / "tb").iterdir())  # TensorBoard events
 

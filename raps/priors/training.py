@@ -14,6 +14,7 @@ An existing prior directory is never overwritten: without resume `prepare_direct
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import time
@@ -198,9 +199,21 @@ def fit(
         "steps_done": step,
         "held_out": held,
         "cost": {"cpu_seconds": cpu, "wall_seconds": wall},
+        "weights_sha256": weights_sha256(model.state_dict()),
     }
     write_json(out_dir / PRIOR_FILE, record)
     return FitResult(out_dir, step, cpu, wall, held)
+
+
+def weights_sha256(state: dict) -> str:
+    """sha256 over a state dict's tensors (name, dtype, shape and bytes, in name order): equal exactly
+    when two trainings made the same prior, whatever the files' pickling or the run's timings."""
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        t = state[name].detach().contiguous().cpu()
+        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)}".encode())
+        digest.update(t.numpy().tobytes())
+    return digest.hexdigest()
 
 
 def _evaluate(model: torch.nn.Module, evaluate) -> dict:
@@ -247,5 +260,6 @@ __all__ = [
     "latest_checkpoint",
     "prepare_directory",
     "seeded_generator",
+    "weights_sha256",
     "write_json",
 ]
