@@ -53,6 +53,8 @@ def validate(cfg: TrainConfig) -> None:
     check_domains(cfg)  # every field's own domain first: the checks below may rely on them
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
+    if getattr(cfg, "eval_at", None) is not None and cfg.eval_count is not None:
+        raise ValueError("eval_at (evaluations at given env steps) and eval_count exclude each other")
     tasks = raps.list_tasks()
     if cfg.task not in tasks:
         raise ValueError(f"unknown task {cfg.task!r}; registered tasks: {tasks}")

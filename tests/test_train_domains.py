@@ -26,6 +26,7 @@ RULE_BAD = {
     "run_dir": [5, ""],
     "prior": [5, ""],
     "sac.demo_plans": [5, ""],
+    "eval_at": [(), (0,), (5, 5), (10, 5), (2.5,), ("5",), (True,), 5],
     "primitive_set": [5, (1, 2)],
     "sac.net_arch": [(), (0, 32), (-5,), (2.5,), "256", None],
     "ppo.net_arch": [(), (0,), (True,)],

@@ -146,7 +146,10 @@ def eval_schedule(cfg: TrainConfig, unit: int) -> Schedule:
         clock, budget = "wall_time", 60.0 * cfg.max_minutes
     else:
         clock, budget = "env_steps", float(cfg.total_steps)
-    return Schedule(cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit, cfg.eval_count, clock, budget)
+    points = tuple(getattr(cfg, "eval_at", None) or ())  # absent from configs saved before it existed
+    return Schedule(
+        cfg.log_every, cfg.eval_every, cfg.checkpoint_every, unit, cfg.eval_count, clock, budget, points
+    )
 
 
 def cpus_held() -> int:

@@ -81,6 +81,10 @@ class TrainConfig:
     budget, else every max_minutes/N minutes with a wall-clock budget, else every total_steps/N env steps.
     Each falls at the first boundary (whole episodes) at or after its point; the last is the run's final
     evaluation. None: every `eval_every` env steps."""
+    eval_at: tuple[int, ...] | None = None
+    """Evaluate at these env steps instead (increasing; each at the first boundary at or past it; the
+    run's end evaluates too): how a time-budgeted `eval_count` run is rerun exactly, its evaluations at
+    the steps they fell at (`raps report`'s exact commands). Excludes eval_count."""
     eval_episodes: int = 5
     eval_starts: Literal["reset", "offsets"] = "reset"
     """Where evaluation episodes start. reset: the task's own reset (the paper's protocol; Meta-World

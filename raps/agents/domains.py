@@ -177,6 +177,16 @@ def _text(value) -> bool:
     return isinstance(value, str) and value != ""
 
 
+def _increasing_steps(value) -> bool:
+    if value is None:
+        return True
+    if not isinstance(value, (tuple, list)) or not value:
+        return False
+    if not all(isinstance(v, numbers.Integral) and not isinstance(v, bool) and v > 0 for v in value):
+        return False
+    return all(a < b for a, b in zip(value, value[1:]))
+
+
 def _path(value) -> bool:
     return value is None or (isinstance(value, (str, Path)) and str(value) != "")
 
@@ -217,6 +227,7 @@ TRAIN: dict[str, Domain] = {
     "eval_count": Integer(
         1, optional=True, what="a positive integer (evaluations over the budget) or None (eval_every)"
     ),
+    "eval_at": Rule("None or increasing positive env steps, e.g. 1250 2500 3750", _increasing_steps),
     "eval_episodes": POSITIVE,
     "eval_starts": Choice(("reset", "offsets")),
     "eval_start_radius": Real(0, 0.5, open_low=True, what="a number in (0, 0.5] (m)"),

@@ -95,6 +95,8 @@ class Schedule:
     eval_count: int | None = None
     eval_clock: str = "env_steps"
     eval_budget: float = 0.0
+    eval_points: tuple[int, ...] = ()
+    """Env steps to evaluate at instead (each at the first boundary at or past it), if any."""
 
     def due(self, period: int, step: int, since: int) -> bool:
         every = max(self.unit, -(-period // self.unit) * self.unit)
@@ -103,6 +105,8 @@ class Schedule:
     def eval_due(self, step: int, since: int, clock: float = 0.0, clock_before: float = 0.0) -> bool:
         """Whether the boundary at `step` (the previous one at `since`) evaluates; `clock` and
         `clock_before` are the time clock's readings there (unused on a step grid)."""
+        if self.eval_points:
+            return any(since < point <= step for point in self.eval_points)
         if self.eval_count is None:
             return self.due(self.eval_every, step, since)
         n, budget = self.eval_count, self.eval_budget

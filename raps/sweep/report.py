@@ -139,14 +139,21 @@ def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
 TIME_BUDGETS = ("--max-minutes", "--max-cpu-minutes")
 
 
-def exact_command(command: list[str], env_steps: int) -> list[str]:
+def exact_command(command: list[str], env_steps: int, eval_steps: list[int] | None = None) -> list[str]:
     """A time-budgeted trial's command that reproduces its metrics.csv exactly (timing columns aside):
     the env steps it reached as `--total-steps` and no time budget (`TIME_BUDGETS`), into a new run
     directory beside the trial's. A time budget stops a run at a step that depends on the machine and
-    its load; a step budget does not."""
+    its load; a step budget does not. An `--eval-count` grid laid on that time budget fell at steps that
+    depend on them too: given the steps its evaluations fell at (`eval_steps`), the rerun evaluates
+    there (`--eval-at`)."""
+    timed = any(flag in command for flag in TIME_BUDGETS)
     out, i = [], 0
     while i < len(command):
         if command[i] in TIME_BUDGETS:
+            i += 2
+            continue
+        if command[i] == "--eval-count" and timed and eval_steps:
+            out += ["--eval-at", *map(str, eval_steps)]
             i += 2
             continue
         out.append(command[i])
@@ -190,7 +197,8 @@ def _exact_rerun(record: TrialRecord, command: list[str]) -> list[str]:
     """`exact_command` of a finished trial, in the kernel mode it ran in: a trial that ran without the
     reproducible mode (before it existed, or with --no-reproducible) reruns with --no-reproducible, as
     `raps train` now pins the kernels by default."""
-    out = exact_command(command, int(float(record.rows[-1]["env_steps"])))
+    evaluated = [int(float(r["env_steps"])) for r in record.rows if r.get("eval_success") not in (None, "")]
+    out = exact_command(command, int(float(record.rows[-1]["env_steps"])), evaluated)
     if not record.reproducible and "--no-reproducible" not in out:
         out.append("--no-reproducible")
     return out
