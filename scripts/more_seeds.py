@@ -20,20 +20,29 @@ import re
 import sys
 from pathlib import Path
 
-from raps.sweep.experiment import load
-from raps.sweep.results import load_records, trial_metrics
+import yaml
+
+from raps.sweep.experiment import load, parse
+from raps.sweep.results import load_records, param_text, trial_metrics
 
 
-def progress_by_task(sweep_dir: Path, arm_axis: str) -> tuple[dict[str, dict[str, list[float]]], list[str]]:
-    """task -> arm -> the finished runs' progress (0/1), and the finished runs' tasks in grid order."""
+def progress_by_task(sweep_dir: Path, stage_one, arm_axis: str) -> dict[str, dict[str, list[float]]]:
+    """task -> arm -> the finished runs' progress (0/1), from a sweep of `stage_one` (checked)."""
     sweep, records = load_records(sweep_dir)
+    if (sweep.get("name"), sweep.get("scale")) != (stage_one.name, stage_one.scale):
+        raise SystemExit(
+            f"{sweep_dir} is a sweep of {sweep.get('name')!r} at the {sweep.get('scale')!r} scale, not of "
+            f"{stage_one.name!r} at the {stage_one.scale!r} scale"
+        )
+    if sweep.get("fingerprint") != stage_one.fingerprint():
+        raise SystemExit(f"{sweep_dir}: its trials are not this file's (the experiment changed since it ran)")
     out: dict[str, dict[str, list[float]]] = {}
     for record in records:
         if record.status != "done":
             continue
-        task, arm = record.params["task"], str(record.params.get(arm_axis))
+        task, arm = record.params["task"], param_text(record.params.get(arm_axis))
         out.setdefault(task, {}).setdefault(arm, []).append(trial_metrics(record).get("progress", 0.0))
-    return out, list(out)
+    return out
 
 
 def chosen_tasks(progress: dict, tasks: list[str], arms: list[str], partial: bool) -> list[str]:
@@ -50,6 +59,8 @@ def chosen_tasks(progress: dict, tasks: list[str], arms: list[str], partial: boo
 def stage_two_text(text: str, name: str, scale: str, seeds: list[int], tasks: list[str]) -> str:
     """The stage-1 file's text with `name` and the scale's extra grid (the scale block is found by its
     `  <scale>:` line under `scales:`; its other settings stay as they are)."""
+    if "extra_grids" in text:
+        raise SystemExit("the file already has extra_grids: give stage 1's own file (one seed everywhere)")
     lines = text.splitlines()
     named = [i for i, line in enumerate(lines) if re.match(r"^name:\s*\S", line)]
     at = [i for i, line in enumerate(lines) if line.rstrip() == f"  {scale}:"]
@@ -80,13 +91,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     stage_one = load(args.experiment, args.scale)
-    if "task" not in stage_one.grid or args.arm_axis not in stage_one.grid:
-        raise SystemExit(f"{args.experiment}: needs grid axes 'task' and {args.arm_axis!r}")
-    taken = set(stage_one.grid.get("seed", [])) & set(args.seeds)
+    if stage_one.grids:
+        raise SystemExit(f"{args.experiment} already has extra_grids: give stage 1's own file (one grid)")
+    for axis in ("task", "seed", args.arm_axis):
+        if axis not in stage_one.grid:
+            raise SystemExit(f"{args.experiment}: needs the grid axes task, seed and {args.arm_axis!r}")
+    taken = set(stage_one.grid["seed"]) & set(args.seeds)
     if taken:
         raise SystemExit(f"--seeds {sorted(taken)} are stage 1's own seeds; give new ones")
-    progress, _ = progress_by_task(args.sweep, args.arm_axis)
-    arms = [str(a) for a in stage_one.grid[args.arm_axis]]
+    if len(set(args.seeds)) < len(args.seeds):
+        raise SystemExit(f"--seeds repeats a seed: {args.seeds}")
+    progress = progress_by_task(args.sweep, stage_one, args.arm_axis)
+    arms = [param_text(a) for a in stage_one.grid[args.arm_axis]]
     tasks = chosen_tasks(progress, stage_one.grid["task"], arms, args.partial)
     if not tasks:
         print("no task made progress in stage 1: nothing to add")
@@ -96,10 +112,16 @@ def main(argv: list[str] | None = None) -> int:
     text = stage_two_text(
         args.experiment.read_text(), args.name or f"{stage_one.name}-seeds", args.scale, args.seeds, tasks
     )
+    try:  # the file must parse, with stage 1's trials first, before anything is written
+        stage_two = parse(yaml.safe_load(text), args.scale, source=text, where=str(args.out))
+    except ValueError as e:
+        raise SystemExit(f"the stage-2 file would not parse: {e}") from None
+    ids = [t.id for t in stage_two.trials()]
+    added = len(ids) - len(stage_one.trials())
+    if ids[: len(stage_one.trials())] != [t.id for t in stage_one.trials()] or added <= 0:
+        raise SystemExit("the stage-2 file would not add trials after stage 1's: nothing written")
     args.out.write_text(text)
-    stage_two = load(args.out, args.scale)  # the written file must parse, with exactly the added trials
-    added = len(stage_two.trials()) - len(stage_one.trials())
-    print(f"{args.out}: {len(tasks)} tasks x {len(args.seeds)} seeds x {len(arms)} arms = {added} new trials")
+    print(f"{args.out}: {len(tasks)} tasks x {len(args.seeds)} new seeds: {added} new trials")
     print("tasks: " + ", ".join(tasks))
     return 0
 

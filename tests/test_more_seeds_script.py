@@ -1,9 +1,10 @@
-"""scripts/more_seeds.py: the stage-2 experiment file of a many-task sweep, from the committed
-metaworld-50 archive (seed 0 of 5 tasks finished there; button-press is the one with progress)."""
+"""scripts/more_seeds.py: the stage-2 experiment file of a many-task sweep, from a finished stage 1 (a
+hand-written sweep directory of a small experiment: progress on one task only)."""
 
 from __future__ import annotations
 
-import shutil
+import csv
+import json
 import sys
 from pathlib import Path
 
@@ -17,43 +18,106 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import more_seeds  # noqa: E402
 
 from raps.sweep.experiment import load  # noqa: E402
-from raps.sweep.results import load_records, trial_metrics  # noqa: E402
 
-ARCHIVE = ROOT / "docs/results/metaworld-50/sweep"
-STAGE_ONE = ROOT / "experiments/metaworld-50.yaml"
+STAGE_ONE = """\
+name: unit-tasks
+base: {algo: sac, obs: state, sac.batch_size: 16}
+grid:
+  task: [metaworld-drawer-close, metaworld-reach, metaworld-push]
+  control: [primitives, raw]
+scales:
+  cpu:
+    base: {eval_count: 2}
+    grid:
+      seed: [0]
+    when:
+      - if: {control: primitives}
+        set: {total_steps: 20}
+      - if: {control: raw}
+        set: {total_steps: 40}
+"""
+#: Where a run made progress (an evaluation after the first update succeeded).
+PROGRESS = {("metaworld-reach", "raw"), ("metaworld-push", "primitives"), ("metaworld-push", "raw")}
+
+
+def _stage_one(tmp_path: Path, unfinished: tuple = ()) -> tuple[Path, Path]:
+    """The experiment file and a sweep directory of it with every trial done (but `unfinished` ones)."""
+    path = tmp_path / "unit-tasks.yaml"
+    path.write_text(STAGE_ONE)
+    exp = load(path, "cpu")
+    directory = tmp_path / "sweeps" / "unit-tasks-cpu"
+    trials = {}
+    for t in exp.trials():
+        trials[t.id] = {"params": t.params, "argv": t.argv}
+        run, state = directory / "runs" / t.id, directory / "trials" / t.id
+        run.mkdir(parents=True)
+        state.mkdir(parents=True)
+        success = 1.0 if (t.params["task"], t.params["control"]) in PROGRESS else 0.0
+        with open(run / "metrics.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["env_steps", "updates", "eval_success", "eval_return"])
+            writer.writeheader()
+            writer.writerow({"env_steps": 10, "updates": 0, "eval_success": 0.0, "eval_return": 0.0})
+            writer.writerow({"env_steps": 20, "updates": 5, "eval_success": success, "eval_return": success})
+        (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n"}]}))
+        if (t.params["task"], t.params["control"]) not in unfinished:
+            (state / "done.json").write_text(json.dumps({"evaluations": {}}))
+    sweep = {"name": exp.name, "scale": "cpu", "axes": exp.axes, "fingerprint": exp.fingerprint()}
+    (directory / "sweep.json").write_text(json.dumps({**sweep, "replicates": ["seed"], "trials": trials}))
+    return path, directory
 
 
 def test_stage_two_adds_the_seeds_on_the_tasks_with_progress_only(tmp_path, capsys):
-    _, records = load_records(ARCHIVE)
-    done = [r for r in records if r.status == "done"]
-    with_progress = sorted({r.params["task"] for r in done if trial_metrics(r).get("progress", 0) > 0})
-    assert with_progress  # the archive has a task with progress (button-press)
+    path, sweep = _stage_one(tmp_path)
     out = tmp_path / "stage2.yaml"
-    argv = [str(ARCHIVE), str(STAGE_ONE), "--out", str(out), "--seeds", "1", "2", "--partial"]
+    argv = [str(sweep), str(path), "--out", str(out), "--seeds", "1", "2"]
     assert more_seeds.main(argv) == 0
-    one, two = load(STAGE_ONE, "cpu"), load(out, "cpu")
-    assert two.name == "metaworld-50-seeds"
+    one, two = load(path, "cpu"), load(out, "cpu")
+    assert two.name == "unit-tasks-seeds"
     # Stage 1's trials unchanged (so --reuse takes them), then exactly the new seeds on those tasks.
     assert [t.id for t in two.trials()[: len(one.trials())]] == [t.id for t in one.trials()]
     added = two.trials()[len(one.trials()) :]
-    assert sorted({t.params["task"] for t in added}) == with_progress
-    assert len(added) == len(with_progress) * 2 * 2 and {t.params["seed"] for t in added} == {1, 2}
-    assert all(t.overrides["max_cpu_minutes"] == 10 for t in added)  # the scale's settings hold
-    assert "new trials" in capsys.readouterr().out
+    assert [(t.params["task"], t.params["control"], t.params["seed"]) for t in added] == [
+        (task, control, seed)
+        for task in ("metaworld-reach", "metaworld-push")
+        for control in ("primitives", "raw")
+        for seed in (1, 2)
+    ]
+    assert all(
+        t.overrides["total_steps"] == {"primitives": 20, "raw": 40}[t.params["control"]] for t in added
+    )
+    assert "2 tasks x 2 new seeds: 8 new trials" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="exists; pass --force"):
         more_seeds.main(argv)
+    # A stage-2 file is not a stage-1 file: a third stage from it is refused, and nothing is written.
+    again = tmp_path / "stage3.yaml"
+    with pytest.raises(SystemExit, match="already has extra_grids"):
+        more_seeds.main([str(sweep), str(out), "--out", str(again), "--seeds", "3"])
+    assert not again.exists()
 
 
-def test_stage_two_refuses_an_unfinished_stage_one_and_old_seeds(tmp_path):
-    # An archive with the first trial unfinished (its done marker gone) stands for a running stage 1.
-    archive = tmp_path / "sweep"
-    shutil.copytree(ARCHIVE, archive)
-    first = sorted((archive / "trials").iterdir())[0]
-    (first / "done.json").unlink()
-    task = load_records(archive)[1][0].params["task"]
+def test_stage_two_refuses_an_unfinished_stage_one_old_seeds_and_another_experiments_sweep(tmp_path):
+    path, sweep = _stage_one(tmp_path, unfinished=(("metaworld-reach", "primitives"),))
     out = tmp_path / "stage2.yaml"
-    with pytest.raises(SystemExit, match=f"stage 1 is not finished: no finished run of {task} "):
-        more_seeds.main([str(archive), str(STAGE_ONE), "--out", str(out)])
-    with pytest.raises(SystemExit, match=r"--seeds \[0\] are stage 1's own seeds"):
-        more_seeds.main([str(archive), str(STAGE_ONE), "--out", str(out), "--partial", "--seeds", "0", "1"])
+    with pytest.raises(
+        SystemExit, match=r"stage 1 is not finished: no finished run of metaworld-reach \(prim"
+    ):
+        more_seeds.main([str(sweep), str(path), "--out", str(out)])
+    # --partial chooses from the runs so far (reach has progress in its finished raw run).
+    assert more_seeds.main([str(sweep), str(path), "--out", str(out), "--partial"]) == 0
+    out.unlink()
+    for extra, match in (
+        (["--seeds", "0", "1"], r"--seeds \[0\] are stage 1's own seeds"),
+        (["--seeds", "1", "1"], r"--seeds repeats a seed"),
+    ):
+        with pytest.raises(SystemExit, match=match):
+            more_seeds.main([str(sweep), str(path), "--out", str(out), "--partial", *extra])
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(STAGE_ONE.replace("total_steps: 40", "total_steps: 41"))
+    with pytest.raises(SystemExit, match="its trials are not this file's"):
+        more_seeds.main([str(sweep), str(changed), "--out", str(out), "--partial"])
+    other = ROOT / "docs/results/metaworld-six/sweep"
+    with pytest.raises(
+        SystemExit, match="is a sweep of 'metaworld-six' at the 'cpu' scale, not of 'unit-tasks'"
+    ):
+        more_seeds.main([str(other), str(path), "--out", str(out), "--partial"])
     assert not out.exists()
