@@ -106,9 +106,15 @@ def test_demonstrations_from_the_planners_solutions(tmp_path):
         ({"horizon": 2}, rf"its plans there take \[{steps}\] decisions, more than the horizon 2"),
         ({"sac": dataclasses.replace(sac, demo_plans=str(tmp_path / "none"))}, "is not a directory"),
         ({"sac": dataclasses.replace(sac, demos=0)}, "act on demonstrations: set sac.demos > 0"),
+        ({"sac": dataclasses.replace(sac, demo_start_noise=0.05)}, "open loop from the task's own reset"),
     ):
         with pytest.raises(ValueError, match=match):
             train(dataclasses.replace(cfg, run_dir=tmp_path / "bad", **change))
+    # Plans are matched to the run's arm too (robosuite's arms; a plan of another arm is passed over).
+    from raps.plan.record import plans_for
+
+    assert [p["file"] for p in plans_for(PLANS, task, 42, max_steps=5)] == plans[:1]
+    assert plans_for(PLANS, task, 42, robot="UR5e") == []
 
 
 def test_primitive_exploration_replaces_the_primitive_choice(tmp_path):

@@ -140,17 +140,23 @@ def load(path: str | Path) -> dict:
     return data
 
 
-def plans_for(directory: str | Path, task: str, task_seed: int, max_steps: int | None = None) -> list[dict]:
-    """The successful plans in `directory` (its *.json plan files) for `task` at placement `task_seed`,
-    from the task's own reset (no start offset), with the suite's arm and at most `max_steps` decisions,
-    in file-name order: what replays as a demonstration in a training env of that placement."""
+def plans_for(
+    directory: str | Path, task: str, task_seed: int, max_steps: int | None = None, robot: str | None = None
+) -> list[dict]:
+    """The successful plans in `directory` (its raps plan files; other JSON files are passed over) for
+    `task` at placement `task_seed` on `robot` (None: the suite's arm), from the task's own reset (no
+    start offset), of at most `max_steps` decisions, in file-name order: what replays as a
+    demonstration in a training env of that placement and arm."""
     found = []
     for path in sorted(Path(directory).glob("*.json")):
-        data = load(path)
-        spec, env = spec_of(data), data.get("env", {})
-        if (spec.task, spec.task_seed) != (task, task_seed) or not data.get("success"):
+        try:
+            data = load(path)
+        except ValueError:
             continue
-        if spec.start_offset is not None or spec.robot is not None or env.get("control") != "primitives":
+        spec, env = spec_of(data), data.get("env", {})
+        if (spec.task, spec.task_seed, spec.robot) != (task, task_seed, robot) or not data.get("success"):
+            continue
+        if spec.start_offset is not None or env.get("control") != "primitives":
             continue
         if max_steps is None or len(data["actions"]) <= max_steps:
             found.append({**data, "file": path.name})

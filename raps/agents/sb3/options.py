@@ -208,6 +208,11 @@ class Demonstrations(OptionGroup):
         lr = self.bc_learning_rate
         if not isinstance(lr, (int, float)) or not 0.0 < lr < float("inf"):
             raise ValueError(f"sac.bc_learning_rate must be a positive number, got {lr!r}")
+        if self.plans and self.start_noise:
+            raise ValueError(
+                "sac.demo_plans replays each plan open loop from the task's own reset, so moved starts "
+                "(sac.demo_start_noise) would make it miss: drop one of them"
+            )
         if not self.episodes and (self.bc_steps or self.start_noise or self.plans):
             raise ValueError(
                 "sac.bc_steps, sac.demo_start_noise and sac.demo_plans act on demonstrations: set "
@@ -225,6 +230,11 @@ class Demonstrations(OptionGroup):
                 "sac.demos or dummy/primitive_set"
             )
         if self.plans:
+            if cfg.controller is not None:
+                raise ValueError(
+                    "sac.demo_plans replays plans made with the suite's own controller; drop --controller "
+                    f"{cfg.controller} or sac.demo_plans"
+                )
             demonstration_plans(cfg, horizon())
             return
         tasks = raps.list_tasks()
@@ -244,9 +254,9 @@ def demonstration_plans(cfg: TrainConfig, horizon: int) -> list[dict]:
     if not directory.is_dir():
         raise ValueError(f"sac.demo_plans: {str(directory)!r} is not a directory of plan files")
     placement = cfg.seed if cfg.task_seed is None else cfg.task_seed
-    found = plans_for(directory, cfg.task, placement, max_steps=horizon)
+    found = plans_for(directory, cfg.task, placement, max_steps=horizon, robot=cfg.robot)
     if not found:
-        longer = plans_for(directory, cfg.task, placement)
+        longer = plans_for(directory, cfg.task, placement, robot=cfg.robot)
         why = (
             f"its plans there take {sorted({len(p['actions']) for p in longer})} decisions, more than the "
             f"horizon {horizon}"
@@ -255,8 +265,8 @@ def demonstration_plans(cfg: TrainConfig, horizon: int) -> list[dict]:
         )
         raise ValueError(
             f"sac.demo_plans: no successful plan in {str(directory)!r} for {cfg.task} at task seed "
-            f"{placement} within {horizon} decisions ({why}); `raps plan {cfg.task} --task-seed "
-            f"{placement} --save FILE` makes one"
+            f"{placement}{'' if cfg.robot is None else f' on {cfg.robot}'} within {horizon} decisions "
+            f"({why}); `raps plan {cfg.task} --task-seed {placement} --save FILE` makes one"
         )
     return found
 
