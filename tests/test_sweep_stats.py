@@ -254,6 +254,18 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert partial.holds == "inconclusive" and "10 of 40 tasks lack finished runs" in partial.statistic
     raw_only = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
     assert evaluate_claims([more], list(grid), grid, raw_only)[0].holds == "inconclusive"
+    # A later stage (more seeds on some tasks) still running: every task has runs, but not all its trials.
+    import dataclasses
+
+    staged = records + [
+        dataclasses.replace(r, id=r.id + "-s1", params={**r.params, "seed": 1}, status="pending", rows=[])
+        for r in records
+        if r.params["task"] in ("t00", "t01")
+    ]
+    (waiting,) = evaluate_claims([more], list(grid), grid, staged)
+    assert waiting.holds == "inconclusive" and "4 trials of its sides have not finished" in waiting.statistic
+    failed = [dataclasses.replace(r, status="failed") if r.status == "pending" else r for r in staged]
+    assert evaluate_claims([more], list(grid), grid, failed)[0].holds == "holds"  # failed: not waited for
 
 
 def test_claims_across_tasks_are_checked():

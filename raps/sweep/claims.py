@@ -337,7 +337,8 @@ def evaluate_claims(
         metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
         if "across" in claim:
             tasks = [param_text(fields.plain(v)) for v in grid.get("task", [])]
-            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done], tasks))
+            waiting = [r.params for r in records if r.status in ("pending", "unfinished")]
+            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done], tasks, waiting))
             continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
@@ -424,11 +425,21 @@ def _verdict(claim, test, metric, over, holds, groups, counts, details, compared
     return ClaimResult(claim["claim"], test, statistic, runs, verdict, details)
 
 
-def _across_tasks(claim: dict, trials, grid_tasks: list[str]) -> ClaimResult:
+def _side_matches(side, params: dict) -> bool:
+    from raps.sweep.results import param_text
+
+    if not isinstance(side, dict):
+        return False
+    selectors = {k: param_text(fields.plain(v)) for k, v in side.items() if k != "metric"}
+    return all(param_text(params.get(k)) == v for k, v in selectors.items())
+
+
+def _across_tasks(claim: dict, trials, grid_tasks: list[str], waiting: list[dict] = ()) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
     (left minus right, paired by task, for two sides), its interval from resampling the tasks. Decided
-    only once every task of the grid has finished runs on each side (until then the statistic is of
-    the tasks so far, and the verdict inconclusive)."""
+    only once every task of the grid has finished runs on each side and no trial of a side is still to
+    run (`waiting`: the params of the pending and unfinished trials; a sweep's later stage adds runs to
+    tasks that have some). Until then the statistic is of the runs so far, the verdict inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
@@ -449,9 +460,13 @@ def _across_tasks(claim: dict, trials, grid_tasks: list[str]) -> ClaimResult:
     n = len(tasks)
     statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}"
     missing = [t for t in grid_tasks if t not in tasks]
+    to_run = [p for p in waiting if _side_matches(claim["left"], p) or _side_matches(claim["right"], p)]
     if missing and verdict != INCONCLUSIVE:
         verdict = INCONCLUSIVE
         statistic += f" (so far: {len(missing)} of {len(grid_tasks)} tasks lack finished runs on a side)"
+    elif to_run and verdict != INCONCLUSIVE:
+        verdict = INCONCLUSIVE
+        statistic += f" (so far: {len(to_run)} trials of its sides have not finished)"
     statistic += f"; left {left_means.mean():.2f} ({left_means.sum():.1f} of {n} tasks)"
     if two_sides:
         statistic += f", right {right_means.mean():.2f} ({right_means.sum():.1f} of {n} tasks)"
