@@ -151,6 +151,26 @@ def test_bootstrap_intervals_are_seeded_and_the_statistics_are_rliables():
     assert (np.random.get_state()[1] == state).all()
 
 
+def test_aggregates_weigh_every_task_the_same_when_tasks_have_different_run_counts():
+    # A later stage's seeds on one task: that task must not count three times in the aggregate.
+    stage = [np.array([1.0, 1.0, 1.0]), np.array([0.0]), np.array([0.0])]
+    assert stats.mean(*stage) == pytest.approx(1 / 3)
+    # Each task a third of the weight: the middle half (0.25-0.75) holds 5/12 at 0 and 1/12 at 1.
+    assert stats.iqm(*stage) == pytest.approx((1 / 12) / 0.5)
+    # Equal weights in another layout: 4 tasks of 1, 2, 1, 2 runs whose task means are 0, 1, 2, 3.
+    uneven = [np.array([0.0]), np.array([0.5, 1.5]), np.array([2.0]), np.array([3.0, 3.0])]
+    assert stats.mean(*uneven) == pytest.approx(1.5)
+    # Weights 1/4 each task: the middle half holds half of task 1's mass at 0.5 and 1.5 (1/8 each) and
+    # task 2's 2.0 (1/4): (0.5/8 + 1.5/8 + 2.0/4) / (1/2) = 1.5.
+    assert stats.iqm(*uneven) == pytest.approx(1.5)
+    # Balanced strata: exactly the pooled statistics (rliable's), as before.
+    rng = np.random.default_rng(1)
+    balanced = [rng.random(3) for _ in range(5)]
+    pooled = np.concatenate(balanced)
+    assert stats.mean(*balanced) == pytest.approx(pooled.mean())
+    assert stats.iqm(*balanced) == pytest.approx(stats.iqm(pooled))
+
+
 def test_late_fraction_is_checked():
     from raps.sweep.results import check_late_fraction
 

@@ -83,16 +83,35 @@ def interval(strata: list[np.ndarray], statistic, seed: int, reps: int = REPS) -
     return Interval(point, min(low, point), max(high, point))
 
 
+def _balanced(strata) -> bool:
+    return len({np.size(s) for s in strata}) <= 1
+
+
 def mean(*strata: np.ndarray) -> float:
-    return float(np.mean(np.concatenate([np.ravel(s) for s in strata])))
+    """The mean of all runs; where the tasks (strata) have different numbers of runs (a later stage's
+    seeds on some tasks), the mean of the task means, so that every task weighs the same."""
+    if _balanced(strata):
+        return float(np.mean(np.concatenate([np.ravel(s) for s in strata])))
+    return float(np.mean([np.mean(s) for s in strata]))
 
 
 def iqm(*strata: np.ndarray) -> float:
     """The interquartile mean of all runs: rliable's aggregate_iqm (SciPy's trim_mean, 25% cut off
-    each end), computed here with a sort because the bootstrap calls it thousands of times."""
-    values = np.sort(np.concatenate([np.ravel(s) for s in strata]))
-    cut = int(0.25 * len(values))
-    return float(np.mean(values[cut : len(values) - cut]))
+    each end), computed here with a sort because the bootstrap calls it thousands of times. Where the
+    tasks have different numbers of runs, each run weighs 1 / its task's runs and the middle half of
+    the weight is averaged (every task weighs the same, as in `mean`)."""
+    if _balanced(strata):
+        values = np.sort(np.concatenate([np.ravel(s) for s in strata]))
+        cut = int(0.25 * len(values))
+        return float(np.mean(values[cut : len(values) - cut]))
+    values = np.concatenate([np.ravel(s) for s in strata])
+    weights = np.concatenate([np.full(np.size(s), 1.0 / np.size(s)) for s in strata])
+    order = np.argsort(values, kind="stable")
+    values, weights = values[order], weights[order] / weights.sum()
+    upper = np.cumsum(weights)
+    lower = upper - weights
+    kept = np.clip(np.minimum(upper, 0.75) - np.maximum(lower, 0.25), 0.0, None)  # each run's mass inside
+    return float(np.sum(values * kept) / np.sum(kept))
 
 
 def _improvement(x: np.ndarray, y: np.ndarray) -> float:
