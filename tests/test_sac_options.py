@@ -95,7 +95,10 @@ def test_demonstrations_from_the_planners_solutions(tmp_path):
     run = train(cfg)
     demos = json.loads((run / "demos.json").read_text())
     steps = len(json.loads((PLANS / plans[0]).read_text())["actions"])
-    assert demos["source"] == plans[:1] and demos["successes"] == 2 and demos["env_steps"] == 2 * steps
+    assert [p["file"] for p in demos["source"]] == plans[:1] and len(
+        demos["source"][0]["actions_sha256"]
+    ) == 64
+    assert demos["successes"] == 2 and demos["env_steps"] == 2 * steps
     with open(run / "checkpoints" / "step_5" / "replay_buffer.pkl", "rb") as f:
         buffer = pickle.load(f)
     assert buffer.rewards[: 2 * steps].max() == 1.0  # the sparse success reward the plans earned

@@ -82,17 +82,23 @@ def record_demonstrations(
     return stats, np.asarray(seen_obs), np.asarray(seen_actions)
 
 
-def _scripts(cfg: TrainConfig, demos: Demonstrations, env) -> tuple[list, list[str]]:
+def _scripts(cfg: TrainConfig, demos: Demonstrations, env) -> tuple[list, list]:
     """What the demonstrations run, in turn (the scripted solution, or each plan's action sequence), and
-    their names (`scripted`, or the plan files')."""
+    what they are (`scripted`, or each plan used: its file and the sha256 of its actions)."""
     if not demos.plans:
         from raps.scripted import solutions
 
         return [solutions()[cfg.task]], ["scripted"]
+    import hashlib
+
     from raps.agents.sb3.options import demonstration_plans
 
-    plans = demonstration_plans(cfg, env.horizon)
-    return [lambda _env, actions=plan["actions"]: iter(actions) for plan in plans], [p["file"] for p in plans]
+    plans = demonstration_plans(cfg, env.horizon)[: demos.episodes]
+    used = [
+        {"file": p["file"], "actions_sha256": hashlib.sha256(json.dumps(p["actions"]).encode()).hexdigest()}
+        for p in plans
+    ]
+    return [lambda _env, actions=plan["actions"]: iter(actions) for plan in plans], used
 
 
 def clone_behaviour(model, obs: np.ndarray, actions: np.ndarray, steps: int, lr: float) -> dict:
