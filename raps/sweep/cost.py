@@ -23,12 +23,13 @@ BENCH = "docs/benchmarks.md"
 #: (suite, algo, control, obs) -> measured (or derived, as stated) env steps per second of one trial.
 RATES: dict[tuple[str, str, str, str], Rate] = {
     ("metaworld", "sac", "primitives", "state"): Rate(
-        25.0,
-        f"{BENCH}, 'Learning: SAC primitives vs raw from state, dense reward' (2026-12-14): "
-        "21,965-23,570 env steps in 15 min",
+        23.0,
+        "docs/results/metaworld-50 (2026-12-22, git history): 10 time-budgeted SAC trials, sparse "
+        "reward, evaluations included: 12,625-15,195 env steps in 10 CPU min (AMD family 25; a family 23 "
+        "VM did about half)",
     ),
     ("metaworld", "sac", "raw", "state"): Rate(
-        47.0, f"{BENCH}, same runs: 39,500-45,500 raw env steps in 15 min"
+        35.0, "same trials: 20,000-22,000 raw env steps in 10 CPU min"
     ),
     ("kitchen", "sac", "primitives", "state"): Rate(
         19.0,
