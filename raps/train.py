@@ -105,17 +105,30 @@ def _validate_prior(cfg: TrainConfig) -> None:
 
 
 def prior_record(cfg: TrainConfig) -> dict | None:
-    """config.json's record of the run's prior: its directory (as given and absolute) and the sha256 of
-    its prior.json (a resumed run refuses a prior that changed since)."""
+    """config.json's record of the run's prior: its directory (as given and absolute), the sha256 of
+    its prior.json and of its weights (`weights_sha256`, from prior.json; absent for priors trained
+    before it was recorded). A resumed run refuses a prior whose weights changed since (or, without a
+    weights hash, whose prior.json did): a prior retrained to the same weights elsewhere is the same."""
     if cfg.prior is None:
         return None
     from raps.priors.base import read_info
 
-    return {
+    info = read_info(cfg.prior)
+    out = {
         "path": str(cfg.prior),
         "absolute": str(Path(cfg.prior).resolve()),
-        "prior_json_sha256": read_info(cfg.prior).sha256,
+        "prior_json_sha256": info.sha256,
     }
+    if info.record.get("weights_sha256"):
+        out["weights_sha256"] = info.record["weights_sha256"]
+    return out
+
+
+def _same_prior(saved: dict, now: dict) -> tuple[bool, str]:
+    """Whether a resumed run's prior is the one it started with, and the hash it was judged by."""
+    if saved.get("weights_sha256") and now.get("weights_sha256"):
+        return saved["weights_sha256"] == now["weights_sha256"], "weights_sha256"
+    return saved["prior_json_sha256"] == now["prior_json_sha256"], "prior_json_sha256"
 
 
 def _validate_primitives(cfg: TrainConfig) -> None:
@@ -295,11 +308,13 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
     prior = prior_record(cfg)
     if prior is not None:
         saved_prior = saved.get("prior") if cfg.resume else None
-        if saved_prior and saved_prior["prior_json_sha256"] != prior["prior_json_sha256"]:
-            was, now = saved_prior["prior_json_sha256"][:12], prior["prior_json_sha256"][:12]
+        same, key = _same_prior(saved_prior, prior) if saved_prior else (True, "")
+        if not same:
+            was, now = saved_prior[key][:12], prior[key][:12]
+            what = "weights" if key == "weights_sha256" else "prior.json"
             raise ValueError(
                 f"--resume: the prior {prior['path']!r} changed since the run started (the sha256 of its "
-                f"prior.json was {was}..., now {now}...)"
+                f"{what} was {was}..., now {now}...)"
             )
         record["prior"] = prior
     (run / "config.json").write_text(json.dumps(record, indent=2))

@@ -310,3 +310,29 @@ def test_ppo_and_dreamer_train_over_a_prior_control(prior_dirs, method, algo, tm
     assert int(last["low_level_steps"]) == 40 * info_.steps_per_decision * int(last["env_steps"])
     saved = json.loads((run / "config.json").read_text())
     assert saved["prior"]["prior_json_sha256"] == info_.sha256
+
+
+@pytest.mark.train_smoke
+def test_a_resumed_run_refuses_a_prior_whose_weights_changed_and_takes_a_retrained_identical_one(
+    parrot_dir, tmp_path
+):
+    from tiny_run import tiny
+
+    from raps.train import train
+
+    prior = tmp_path / "prior"
+    shutil.copytree(parrot_dir, prior)
+    cfg = dataclasses.replace(tiny(tmp_path / "run", "sac", "parrot", total=20, task=TASK), prior=str(prior))
+    run = train(cfg)
+    saved = json.loads((run / "config.json").read_text())["prior"]
+    assert saved["weights_sha256"] == read_info(prior).record["weights_sha256"]
+    # The same weights trained again elsewhere: other timings in prior.json, the same prior.
+    record = json.loads((prior / "prior.json").read_text())
+    (prior / "prior.json").write_text(
+        json.dumps({**record, "cost": {"cpu_seconds": 1.0, "wall_seconds": 2.0}})
+    )
+    train(dataclasses.replace(cfg, total_steps=30, resume=True))
+    # Other weights: refused, naming them.
+    (prior / "prior.json").write_text(json.dumps({**record, "weights_sha256": "0" * 64}))
+    with pytest.raises(ValueError, match=r"changed since the run started \(the sha256 of its weights"):
+        train(dataclasses.replace(cfg, total_steps=40, resume=True))
