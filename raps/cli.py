@@ -417,14 +417,20 @@ def _prior_commands() -> Any:
 def _prior(options, _args: Sequence[str]) -> int:
     import json
 
-    from raps.priors import read_info, train_prior
+    from raps import machine
     from raps.priors.options import Train
+
+    if isinstance(options, Train):
+        # As raps train: the kernel paths pinned before torch loads, so that a prior trained again on
+        # another x86-64 CPU with AVX2 has the same weights (prior.json's weights_sha256 says whether).
+        mode = machine.pin_environment(True)
+    from raps.priors import read_info, train_prior
 
     if not isinstance(options, Train):
         info = read_info(options.prior)
         keys = ("method", "dataset", "state_dim", "action_dim", "latent_dim", "latent_bound")
         keys += ("steps_per_decision", "steps_done", "seed", "held_out", "cost", "weights_sha256", "commit")
-        keys += ("machine",)
+        keys += ("machine", "kernels")
         record = info.record
         print(
             json.dumps(
@@ -436,6 +442,7 @@ def _prior(options, _args: Sequence[str]) -> int:
         raise ValueError(f"--steps must be a positive integer, got {options.steps}")
     if options.seed is not None and options.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {options.seed}")
+    machine.enter_mode(mode)
     result = train_prior(
         options.method,
         options.dataset,

@@ -273,6 +273,8 @@ def test_raps_prior_train_then_sac_over_parrot(slide_data, tmp_path, capsys):
             and "log_likelihood" in out
             and "gaussian_log_likelihood" in out
         )
+        kernels = read_info(prior).record["kernels"]  # pinned as raps train's: threads 1, AVX2 kernels
+        assert kernels["threads"] == 1 and kernels["deterministic"] and kernels["cpu_capability"] == "AVX2"
         assert main([*argv, "--out", str(prior), "--steps", "30"]) == 2  # never written over
         assert "never written over" in capsys.readouterr().err
 

@@ -103,6 +103,7 @@ def base_record(method: str, config, dataset, **dims) -> dict:
         "steps_done": 0,
         "commit": machine.source_commit(),
         "machine": machine.describe(),
+        "kernels": machine.torch_record(),
     }
 
 
