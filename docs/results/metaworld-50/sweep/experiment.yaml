@@ -46,17 +46,21 @@ claims:
     holds: most
 scales:
   cpu:
-    # SAC from state, one seed, 10 CPU minutes a run, two at a time (100 runs: ~8.5 h); 10 evaluations,
-    # one per CPU minute, of 5 episodes from seeded hand offsets, for both action spaces.
-    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 10, video: false,
-           eval_count: 10, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
+    # SAC from state, one seed, budgets in env steps: what 10 CPU minutes bought each arm on the 2-core
+    # AMD EPYC VM of the first trials (family 25 model 1; median over its 10 finished time-budgeted
+    # trials: 13,855 primitive, 21,250 raw env steps). A CPU-time budget is not the same amount of work
+    # on the other CPU kinds a long sweep meets (a family 23 VM did 2.3x less per CPU second), and an
+    # env-step budget also makes every trial exactly reproducible. 10 evaluations evenly over the
+    # budget, 5 episodes each from seeded hand offsets, for both action spaces.
+    base: {algo: sac, obs: state, video: false, eval_count: 10, eval_starts: offsets, eval_episodes: 5,
+           checkpoint_every: 5000}
     grid:
       seed: [0]
     when:
       - if: {control: primitives}
-        set: {log_every: 250}
+        set: {total_steps: 14000, log_every: 250}
       - if: {control: raw}
-        set: {log_every: 2500}
+        set: {total_steps: 21000, log_every: 2500}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels, the budgets of the six-task experiment (1.2M / 5.01M env steps).
