@@ -20,5 +20,8 @@ test: setup
 lint: setup
 	$(VENV)/bin/ruff check raps tests && $(VENV)/bin/ruff format --check raps tests
 
+test-slow: setup
+	$(PY) -m pytest -q -m slow --durations=10
+
 bench: setup
 	$(VENV)/bin/raps bench all --record docs/benchmarks.md

@@ -34,6 +34,7 @@ def test_learning_benchmark_checks_every_job_first(tmp_path, tasks, reward, extr
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow  # ~45 s; a benchmark's own run (`make test-slow`)
 @pytest.mark.train_smoke
 def test_learning_benchmark_runs_both_controls_with_the_reward_and_placement_asked_for(tmp_path, monkeypatch):
     from raps.bench import learning

@@ -31,6 +31,7 @@ def test_each_side_gets_its_own_environment():
     assert compatible["MKL_CBWR"] == "COMPATIBLE" and compatible["ATEN_CPU_CAPABILITY"] == "avx2"
 
 
+@pytest.mark.slow  # ~30 s; a benchmark's own run (`make test-slow`)
 @pytest.mark.skipif(machine.unsupported() is not None, reason=f"reproducible mode: {machine.unsupported()}")
 def test_tiny_run_times_every_side_and_records_the_ratios(tmp_path):
     record = tmp_path / "bench.md"

@@ -217,6 +217,10 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
+# Slow (~140 s on the Ray worker, the suite's critical path, on a 2-core AMD family 23 VM): the cluster
+# SIGTERM test covers a stopped sweep resuming to the uninterrupted results; this one adds SIGKILL.
+# `make test-slow` runs it.
+@pytest.mark.slow
 def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterrupted, tmp_path):
     directory = tmp_path / "tiny-cpu"
     hook, held = tmp_path / "hook", tmp_path / "held"
