@@ -24,6 +24,16 @@ from raps.sweep.results import (  # noqa: E402
     write_results,
 )
 
+
+@pytest.fixture(autouse=True)
+def _fewer_resamples(monkeypatch):
+    # These tests check the reports' shape and wording, not the bootstrap's precision (test_sweep_stats
+    # does): a tenth of the resamples makes each report about twice as fast.
+    from raps.sweep import stats
+
+    monkeypatch.setattr(stats, "REPS", 200)
+
+
 EXPERIMENTS = sorted(Path(__file__).resolve().parents[1].glob("experiments/*.yaml"))
 
 

@@ -14,6 +14,7 @@ import csv
 from pathlib import Path
 
 from raps.sweep import results as tables
+from raps.sweep import stats
 from raps.sweep.report import (
     CLAIM_COLUMNS,
     CLAIMS_NOTE,
@@ -25,7 +26,6 @@ from raps.sweep.report import (
     summary_table,
     write_report_with_figures,
 )
-from raps.sweep.stats import REPS
 
 SUMMARY = "summary.csv"
 
@@ -105,7 +105,7 @@ def write_combined_report(
     lines += reading_section(out)
     lines += ["## Sweeps", "", *md_table(["sweep", "scale", "what", "trials done", "failed"], sweeps_rows)]
     lines += ["", f"Each sweep's full report is in its directory, with its {READING} if it has one.", ""]
-    lines += ["## Claims", "", CLAIMS_NOTE.format(reps=REPS), ""]
+    lines += ["## Claims", "", CLAIMS_NOTE.format(reps=stats.REPS), ""]
     lines += [*md_table(["sweep", *CLAIM_COLUMNS], claims), ""]
     lines += ["Each claim per task, and each sweep's evaluation protocol: the sweep's own REPORT.md.", ""]
     lines += [f"## Summary ({SUMMARY}: the sweeps' tables stacked)", "", *summaries]

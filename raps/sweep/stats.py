@@ -62,9 +62,11 @@ def _resampler_class():
     return _Resampler
 
 
-def interval(strata: list[np.ndarray], statistic, seed: int, reps: int = REPS) -> Interval:
+def interval(strata: list[np.ndarray], statistic, seed: int, reps: int | None = None) -> Interval:
     """`statistic(*strata)` and its 95% stratified-bootstrap interval. Each stratum is a 1-D array of
-    one task's runs (resampled within itself); `statistic` takes them all and returns a float."""
+    one task's runs (resampled within itself); `statistic` takes them all and returns a float.
+    `reps` defaults to the module's REPS, read at the call (tests lower it)."""
+    reps = REPS if reps is None else reps
     arrays = [np.asarray(s, dtype=float).reshape(-1, 1) for s in strata]
     if not arrays or any(a.shape[0] == 0 for a in arrays):
         raise ValueError("every stratum needs at least one run")
@@ -144,11 +146,12 @@ def difference(pairs: int, location=None):
     return statistic
 
 
-def task_interval(values: np.ndarray, seed: int, reps: int = REPS) -> Interval:
+def task_interval(values: np.ndarray, seed: int, reps: int | None = None) -> Interval:
     """The mean of per-task values and its 95% percentile bootstrap interval over the tasks (each
     resample draws the tasks again with replacement, from a generator seeded by `seed`): for claims
     about how many tasks, where the tasks are the sample (rliable's task bootstrap, without the
     within-task resampling that needs several runs per task)."""
+    reps = REPS if reps is None else reps
     values = np.asarray(values, dtype=float).ravel()
     if values.size == 0:
         raise ValueError("task_interval needs at least one task")
