@@ -62,17 +62,22 @@ claims:
 scales:
   cpu:
     # As kitchen-single's cpu scale (its learner: SAC from state with self-imitation, beyond the paper;
-    # 15 CPU minutes a run; 15 evaluations of 5 episodes from seeded hand offsets), for every arm: 36
-    # trials, ~9 CPU-hours (~4.5 h two at a time; 6 CPU-hours with the primitive trials reused).
-    base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 15,
-           video: false, eval_count: 15, eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
+    # 15 evaluations of 5 episodes from seeded hand offsets), every arm with the same compute, fixed as
+    # env steps per arm so that a trial is the same work on every CPU (a CPU-time budget bought 2-3x fewer
+    # steps on the family 23 VM than on the family 25 one): 8,000 primitive decisions, 8,000 SPiRL skills
+    # (80,000 raw periods) and 11,200 PARROT periods (40 episodes) each cost about 18 CPU minutes on the
+    # family 23 VM (its measured SAC rates: 6.1 decisions, 6.1 skills, 8.7 periods per CPU second after the
+    # first update; docs/results/skill-priors/READING.md). Primitives passed 0.5 success on the easier
+    # tasks at 4,000-7,000 decisions in kitchen-single. 36 trials, ~11 CPU-hours on that VM.
+    base: {algo: sac, sac.self_imitation: 5.0, obs: state, video: false, eval_count: 15,
+           eval_starts: offsets, eval_episodes: 5, checkpoint_every: 5000}
     when:
       - if: {control: primitives}
-        set: {log_every: 500}
+        set: {total_steps: 8000, log_every: 500}
       - if: {control: spirl}
-        set: {log_every: 280}
+        set: {total_steps: 8000, log_every: 280}
       - if: {control: parrot}
-        set: {log_every: 2800}
+        set: {total_steps: 11200, log_every: 2800}
     resources: {cpus: 1}
   full:
     # From 64x64 pixels (the priors still condition on the state), SAC (RAD's setting) with the budgets

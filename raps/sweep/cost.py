@@ -41,6 +41,15 @@ RATES: dict[tuple[str, str, str, str], Rate] = {
         "docs/results/kitchen/kitchen-pilot (2026-12-18, 20): Dreamer from state, 2,700-2,875 env steps "
         "in 15 min (2,500 of them random prefill)",
     ),
+    ("kitchen", "sac", "spirl", "state"): Rate(
+        6.1,
+        "docs/results/skill-priors/READING.md (2026-12-23): a 4-CPU-minute SAC run over SPiRL skills on "
+        "kitchen-microwave, skills per CPU second after the first update (AMD family 23, where the "
+        "primitive arm did 6.1 decisions per CPU second: about a third of the family 25 rate above)",
+    ),
+    ("kitchen", "sac", "parrot", "state"): Rate(
+        8.7, "same runs: 8.7 PARROT raw periods per CPU second after the first update (AMD family 23)"
+    ),
     ("kitchen", "sac", "raw", "state"): Rate(
         37.0, "DESIGN.md section 4 (2026-12-15): same, raw 7-D actions, ~37/s"
     ),
