@@ -850,3 +850,49 @@ def test_aggregate_figures_and_their_intervals(tmp_path):
     assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]  # byte-identical
     one_task = [r for r in records if r.params["task"] == records[0].params["task"]]
     assert plot_aggregates(sweep, one_task, tmp_path / "c") == []  # one task: no aggregate figures
+
+
+@pytest.mark.parametrize("limit", [None, 1])
+def test_a_resume_given_max_concurrent_starts_tunes_side_over_at_that_limit(tmp_path, monkeypatch, limit):
+    # Tune's restore keeps the limit its state was saved with (a resume's --max-concurrent 1 ran two
+    # trials at once): with a limit given, a new Tune state at that limit; the old one is kept aside.
+    pytest.importorskip("ray")
+    from ray import tune
+
+    from raps.sweep import runner
+
+    made = []
+
+    class FakeTuner:
+        def __init__(self, trainable, param_space, tune_config, run_config):
+            made.append(("new", tune_config.max_concurrent_trials, param_space))
+
+        @staticmethod
+        def can_restore(path):
+            return Path(path, "state.json").is_file()
+
+        @classmethod
+        def restore(cls, path, trainable, **kwargs):
+            made.append(("restore", path, kwargs))
+            return cls.__new__(cls)
+
+        def fit(self):
+            pass
+
+    monkeypatch.setattr(tune, "Tuner", FakeTuner)
+    monkeypatch.setattr(tune, "with_parameters", lambda f, **kwargs: f)
+    monkeypatch.setattr(tune, "with_resources", lambda f, resources: f)
+    exp = parse(_data(), "cpu")
+    directory = tmp_path / "unit-cpu"
+    (directory / "tune").mkdir(parents=True)
+    (directory / "tune" / "state.json").write_text("{}")
+    options = runner.SweepOptions(storage=tmp_path, resume=True, max_concurrent=limit)
+    runner._fit(directory, exp, exp.trials(), options)
+    if limit is None:
+        assert [m[0] for m in made] == ["restore"] and (directory / "tune" / "state.json").is_file()
+    else:
+        assert made[0][:2] == ("new", 1) and not (directory / "tune").exists()
+        (kept,) = directory.glob("tune.old-*")
+        assert (kept / "state.json").read_text() == "{}"
+        runner._fit(directory, exp, exp.trials(), options)  # nothing to move the second time
+        assert len(list(directory.glob("tune.old-*"))) == 1 and made[1][:2] == ("new", 1)

@@ -13,7 +13,8 @@ the first trial starts.
 Resume (`--resume`): the experiment must be unchanged (same trials); Tune's `Tuner.restore` continues
 the unfinished and errored trials, each trial skips itself if its run directory says it is done, and an
 interrupted run continues from its last checkpoint. A resume that finds no Tune state to restore (the
-driver died before Tune saved any) runs the grid again, with the same effect."""
+driver died before Tune saved any), or one given `--max-concurrent` (Tune's restore would keep the old
+limit), runs the grid again with a new Tune state, with the same effect; the old state is kept aside."""
 
 from __future__ import annotations
 
@@ -301,11 +302,23 @@ def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOp
         {"cpu": exp.cpus, "gpu": exp.gpus},
     )
     tune_path = directory / "tune"
-    if options.resume and tune.Tuner.can_restore(str(tune_path)):
+    # Tune's restore keeps the limit its state was saved with, so a resume given --max-concurrent starts
+    # Tune's side over at the new limit instead: the trials' own records carry the sweep (done ones skip
+    # themselves, interrupted ones continue from their checkpoints), and the old state is kept aside.
+    restore = options.resume and options.max_concurrent is None
+    if restore and tune.Tuner.can_restore(str(tune_path)):
         tuner = tune.Tuner.restore(str(tune_path), trainable, resume_unfinished=True, resume_errored=True)
     else:
-        if tune_path.exists():  # a resume without Tune state to restore: start Tune's side over
-            shutil.move(str(tune_path), str(directory / f"tune.old-{int(time.time())}"))
+        if tune_path.exists():  # a resume without Tune state to restore (or a new limit): start over
+            aside = directory / f"tune.old-{time.strftime('%Y%m%d-%H%M%S')}"
+            while aside.exists():  # two resumes within a second: never move onto a kept state
+                aside = aside.with_name(aside.name + "-")
+            shutil.move(str(tune_path), str(aside))
+            if options.resume:
+                print(
+                    f"Tune's saved state moved to {aside.name}; trials run at most "
+                    f"{options.max_concurrent} at a time"
+                )
         tuner = tune.Tuner(
             trainable,
             param_space={"trial": tune.grid_search([t.id for t in trials])},
