@@ -349,3 +349,18 @@ def source_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return (out.stdout.strip() or None) if out.returncode == 0 else None
+
+
+def hash_tensors(digest, state: dict, prefix: str = "") -> None:
+    """Feed a state dict's tensors to a hashlib digest: each tensor's `prefix`, name, dtype, shape and
+    bytes, in name order, so that equal weights hash equal whatever the files' pickling or timestamps.
+    Anything in it that is not a tensor is refused by name (it would need its own rule)."""
+    import torch
+
+    for name in sorted(state):
+        value = state[name]
+        if not isinstance(value, torch.Tensor):
+            raise TypeError(f"hash_tensors: {prefix}{name} is not a tensor but {type(value).__name__}")
+        t = value.detach().contiguous().cpu()
+        digest.update(f"{prefix}{name}:{t.dtype}:{tuple(t.shape)}".encode())
+        digest.update(t.numpy().tobytes())

@@ -21,6 +21,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from raps.machine import hash_tensors
+
 DATA_ROOT = Path(__file__).parent / "data"
 #: metrics.csv columns that measure the machine's speed and load, not what the run computed.
 TIMING_COLUMNS = ("wall_time", "cpu_time", "cpu_share")
@@ -158,10 +160,7 @@ def weights_hash(run_dir: Path, step: int = FINAL_STEP) -> str:
     and bytes, in name order (independent of the files' timestamps and pickling)."""
     digest = hashlib.sha256()
     for member, state in _state_dicts(run_dir / "checkpoints" / f"step_{step}"):
-        for name in sorted(state):
-            t = state[name].detach().contiguous().cpu()
-            digest.update(f"{member}:{name}:{t.dtype}:{tuple(t.shape)}".encode())
-            digest.update(t.numpy().tobytes())
+        hash_tensors(digest, state, prefix=f"{member}:")
     return digest.hexdigest()
 
 

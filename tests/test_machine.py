@@ -138,3 +138,25 @@ def test_source_commit_is_this_checkouts_head():
         ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
     )
     assert machine.source_commit() == head.stdout.strip()
+
+
+def test_hash_tensors_is_the_weights_not_the_objects_and_refuses_what_is_not_a_tensor():
+    import hashlib
+
+    import torch
+
+    from raps.machine import hash_tensors
+
+    def digest(state, prefix=""):
+        d = hashlib.sha256()
+        hash_tensors(d, state, prefix)
+        return d.hexdigest()
+
+    a = {"w": torch.arange(6.0).reshape(2, 3), "b": torch.zeros(3)}
+    same = {"b": torch.zeros(3), "w": torch.arange(6.0).reshape(2, 3).t().contiguous().t()}
+    assert digest(a) == digest(same)  # key order and memory layout do not matter
+    assert digest(a) != digest({**a, "w": a["w"].reshape(3, 2)})  # the shape does
+    assert digest(a) != digest({**a, "b": torch.zeros(3, dtype=torch.float64)})  # so does the dtype
+    assert digest(a) != digest(a, prefix="policy:")
+    with pytest.raises(TypeError, match=r"policy:step is not a tensor but int"):
+        digest({**a, "step": 3}, prefix="policy:")

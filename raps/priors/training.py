@@ -209,11 +209,10 @@ def fit(
 def weights_sha256(state: dict) -> str:
     """sha256 over a state dict's tensors (name, dtype, shape and bytes, in name order): equal exactly
     when two trainings made the same prior, whatever the files' pickling or the run's timings."""
+    from raps.machine import hash_tensors
+
     digest = hashlib.sha256()
-    for name in sorted(state):
-        t = state[name].detach().contiguous().cpu()
-        digest.update(f"{name}:{t.dtype}:{tuple(t.shape)}".encode())
-        digest.update(t.numpy().tobytes())
+    hash_tensors(digest, state)
     return digest.hexdigest()
 
 
