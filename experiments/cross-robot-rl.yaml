@@ -45,11 +45,20 @@ claims:
     right: 0.5
 scales:
   cpu:
-    # SAC from state, 30 CPU minutes a run (~10,000 primitive env steps under the lean OSC), two at a
-    # time (6 runs: ~1.5 h of wall-clock, plus 7 x 20 evaluation episodes per run after training).
-    # 15 evaluations during training, 2 episodes each, from seeded hand offsets.
-    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 30, video: false,
-           eval_count: 15, eval_starts: offsets, eval_episodes: 2, checkpoint_every: 1000, log_every: 100}
+    # SAC from state, each run 30 CPU minutes of the family 23 VM (AMD EPYC, Zen 1), fixed as env steps
+    # so that a run is the same work on every CPU kind (rates in robosuite.yaml's cpu scale: Lift on the
+    # Panda 3.85 decisions per CPU second after the first update; Door 2.63 on the Panda, and the XArm7's
+    # primitives cost ~15% more simulation): Door on the XArm7 4,000 decisions, Lift on the Panda 7,000;
+    # 500 random decisions before the first update. Two at a time (6 runs: ~3 CPU-hours, plus 7 x 20
+    # evaluation episodes per run after training). 15 evaluations during training, 2 episodes each, from
+    # seeded hand offsets.
+    base: {algo: sac, obs: state, sac.learning_starts: 500, video: false, eval_count: 15,
+           eval_starts: offsets, eval_episodes: 2, checkpoint_every: 1000, log_every: 100}
+    when:
+      - if: {task: robosuite-door}
+        set: {total_steps: 4000}
+      - if: {task: robosuite-lift}
+        set: {total_steps: 7000}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels, the robosuite budget of the original code (1.2M primitive steps).

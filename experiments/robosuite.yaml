@@ -18,18 +18,29 @@ claims:
     holds: all
 scales:
   cpu:
-    # SAC from state, 20 CPU minutes a run, two at a time (12 runs: ~2 h). Under the lean OSC (the
-    # default) a primitive costs 0.12-0.18 CPU s of simulation (5.5-8.6 primitive steps per CPU second),
-    # so expect ~6,000 primitive env steps per run with SAC's updates. 20 evaluations, one per CPU
-    # minute, from seeded hand offsets; one episode each, since an evaluation episode over primitives
-    # costs about a CPU second of the budget.
-    base: {algo: sac, obs: state, total_steps: 10000000, max_cpu_minutes: 20, video: false,
-           eval_count: 20, eval_starts: offsets, eval_episodes: 1, checkpoint_every: 1000}
+    # SAC from state, two at a time, each trial 20 CPU minutes of the family 23 VM (AMD EPYC, Zen 1),
+    # fixed as env steps per task and arm so that a trial is the same work on every CPU kind. That VM's
+    # SAC rates under the lean OSC (one 4-CPU-minute run each, 2026-12-23, sweeps sharing the cores; the
+    # update is ~80 ms there): Lift 3.85 primitive decisions / 12.5 raw steps per CPU second after the
+    # first update, Door 2.63 / 11.7. So Lift 4,500 decisions vs 15,000 raw steps (30 episodes of 500),
+    # Door 3,000 vs 14,000; 500 random decisions or steps before the first update (the default 2,500
+    # would be most of a primitive budget). 12 runs: ~4 CPU-hours. 20 evaluations on that step grid from
+    # seeded hand offsets, one episode each (an episode over primitives costs about a CPU second).
+    base: {algo: sac, obs: state, sac.learning_starts: 500, video: false, eval_count: 20,
+           eval_starts: offsets, eval_episodes: 1, checkpoint_every: 1000}
     when:
       - if: {control: primitives}
         set: {log_every: 100}
       - if: {control: raw}
-        set: {log_every: 2500}
+        set: {log_every: 500}
+      - if: {task: robosuite-lift, control: primitives}
+        set: {total_steps: 4500}
+      - if: {task: robosuite-lift, control: raw}
+        set: {total_steps: 15000}
+      - if: {task: robosuite-door, control: primitives}
+        set: {total_steps: 3000}
+      - if: {task: robosuite-door, control: raw}
+        set: {total_steps: 14000}
     resources: {cpus: 1}
   full:
     # Dreamer from 64x64 pixels; the original code's budgets: 1000 x 20 x 60 = 1.2M primitive steps,

@@ -54,15 +54,13 @@ RATES: dict[tuple[str, str, str, str], Rate] = {
         37.0, "DESIGN.md section 4 (2026-12-15): same, raw 7-D actions, ~37/s"
     ),
     ("robosuite", "sac", "primitives", "state"): Rate(
-        6.0,
-        "derived: random primitives under the lean OSC (2026-12-22, AMD EPYC, CPU time) 8.6 (Lift, "
-        "Panda), 6.4 (Door, Panda) and 5.5 (Door, XArm7) env steps per CPU second, + SAC's ~21 ms update "
-        "per step (Meta-World rates above)",
+        3.2,
+        "experiments/robosuite.yaml's cpu scale (2026-12-23, AMD family 23): one 4-CPU-minute SAC run "
+        "each under the lean OSC, Lift 3.85 and Door 2.63 primitive decisions per CPU second after the "
+        "first update (their mean here)",
     ),
     ("robosuite", "sac", "raw", "state"): Rate(
-        40.0,
-        "derived: random raw actions under the lean OSC (2026-12-22, AMD EPYC, CPU time) 1,057 (Lift, "
-        "Panda) and 478-563 (Door) env steps per CPU second, + SAC's ~21 ms update per step",
+        12.0, "same runs: Lift 12.5 and Door 11.7 raw steps per CPU second after the first update"
     ),
     ("metaworld", "dreamer", "primitives", "state"): Rate(
         1.4,
