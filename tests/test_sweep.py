@@ -456,6 +456,26 @@ def test_an_archive_keeps_a_runs_prior_as_given_without_the_machines_absolute_pa
     assert not any(where in p.read_text() for p in archive.rglob("*") if p.is_file())
 
 
+def test_an_archive_writes_an_absolute_experiment_file_from_its_experiments_folder(uninterrupted, tmp_path):
+    # A sweep started as `raps sweep /checkout/experiments/x.yaml` (from another directory, as the
+    # skill-priors sweep must be, where its priors are) kept the checkout's path in its archive.
+    from raps.sweep.archive import archive_sweep
+
+    sweep = tmp_path / "sweeps" / uninterrupted.name
+    shutil.copytree(uninterrupted, sweep)
+    record = json.loads((sweep / "sweep.json").read_text())
+    where = "/machine/only/checkout/experiments/tiny.yaml"
+    first = record["invocations"][0]["command"].split()
+    record["invocations"][0]["command"] = " ".join([*first[:2], where, *first[3:]])
+    record["invocations"].append({**record["invocations"][0], "command": "raps sweep /elsewhere/mine.yaml"})
+    (sweep / "sweep.json").write_text(json.dumps(record))
+    archive = archive_sweep(sweep, tmp_path / "docs")
+    commands = [i["command"] for i in json.loads((archive / "sweep.json").read_text())["invocations"]]
+    assert commands[0].split()[:3] == ["raps", "sweep", "experiments/tiny.yaml"]
+    assert commands[0].split()[3:] == first[3:] and commands[1] == "raps sweep mine.yaml"
+    assert not any("/machine/only" in p.read_text() for p in archive.rglob("*") if p.is_file())
+
+
 def test_archiving_merges_into_an_earlier_archive_and_refuses_another_experiment(uninterrupted, tmp_path):
     from raps.sweep.archive import archive_sweep
 

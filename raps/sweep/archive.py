@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 import shutil
 import time
 from pathlib import Path
@@ -39,6 +40,20 @@ def _portable(text: str, directory: Path) -> str:
     return re.sub(re.escape(str(directory.parent)) + r"(?![\w.-])", "sweeps", text)
 
 
+def _portable_file(command: str) -> str:
+    """`raps sweep FILE ...` with an absolute FILE (a checkout's path on the machine) written from its
+    `experiments/` folder on (the repository's layout), or as its bare name outside one."""
+    words = shlex.split(command)
+    if len(words) > 2 and words[:2] == ["raps", "sweep"] and Path(words[2]).is_absolute():
+        parts = Path(words[2]).parts
+        words[2] = (
+            str(Path(*parts[len(parts) - 1 - parts[::-1].index("experiments") :]))
+            if "experiments" in parts
+            else parts[-1]
+        )
+    return shlex.join(words)
+
+
 def _copy_text(src: Path, dst: Path, directory: Path) -> None:
     dst.parent.mkdir(parents=True, exist_ok=True)
     dst.write_text(_portable(src.read_text(), directory))
@@ -50,6 +65,9 @@ def _copy_sweep_record(directory: Path, building: Path) -> None:
     for spec in (sweep.get("trials") or {}).values():
         if isinstance(spec, dict):
             spec.pop("cwd", None)
+    for invocation in sweep.get("invocations") or []:
+        if isinstance(invocation, dict) and isinstance(invocation.get("command"), str):
+            invocation["command"] = _portable_file(invocation["command"])
     trial_files.write_json(building / "sweep.json", sweep)
 
 
