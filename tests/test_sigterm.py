@@ -63,7 +63,9 @@ def run_env(**extra) -> dict:
     return {**os.environ, "MUJOCO_GL": "egl", **extra}
 
 
-@pytest.mark.parametrize("algo,hold", [("sac", 25), ("dreamer", 30)])
+# Dreamer's stop is slow (test-slow): its resume is exact in tests/test_resume.py, and the SIGTERM path is
+# the same for every algorithm.
+@pytest.mark.parametrize("algo,hold", [("sac", 25), pytest.param("dreamer", 30, marks=pytest.mark.slow)])
 def test_sigterm_checkpoints_and_a_resume_equals_the_uninterrupted_run(tmp_path, algo, hold):
     """SAC stops at step 25, between metrics rows (every 10) and checkpoints (every 20): the resumed
     row at 30 still averages the (dense) return of the episode before the stop. Dreamer stops at 30, a
