@@ -46,11 +46,8 @@ def _portable_file(command: str) -> str:
     words = shlex.split(command)
     if len(words) > 2 and words[:2] == ["raps", "sweep"] and Path(words[2]).is_absolute():
         parts = Path(words[2]).parts
-        words[2] = (
-            str(Path(*parts[len(parts) - 1 - parts[::-1].index("experiments") :]))
-            if "experiments" in parts
-            else parts[-1]
-        )
+        last = max((i for i, part in enumerate(parts) if part == "experiments"), default=len(parts) - 1)
+        words[2] = str(Path(*parts[last:]))
     return shlex.join(words)
 
 
