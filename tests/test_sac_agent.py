@@ -39,9 +39,9 @@ def _pixel_sac(**changes) -> PrimitiveSAC:
         obs, next_obs = (rng.integers(0, 256, (1, *shape), dtype=np.uint8) for _ in range(2))
         action = rng.uniform(-1, 1, (1, ACTION_DIM)).astype(np.float32)
         model.replay_buffer.add(obs, next_obs, action, rng.random(1), np.zeros(1), [{}])
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger
 
-    model.set_logger(configure(None, []))
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no stray folder in the temp dir
     return model
 
 

@@ -51,7 +51,7 @@ def test_store_refuses_dict_observations_and_bad_capacity():
 
 def _model(tmp_path, **sac):
     """A tiny SAC over primitives as the trainer sets it up, without training."""
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger
 
     from raps.agents.sb3.models import make_sac
     from raps.agents.sb3.trainer import action_layout, make_vec_env
@@ -62,7 +62,7 @@ def _model(tmp_path, **sac):
     derived = derive(cfg)
     venv = make_vec_env(cfg, derived, 1, cfg.seed, training=True)
     model = make_sac(cfg.sac, venv, "state", derived.gamma, cfg.seed, "cpu", **action_layout(venv))
-    model.set_logger(configure(None, []))
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no stray folder in the temp dir
     return model, venv, venv.envs[0].unwrapped.codec
 
 

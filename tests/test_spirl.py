@@ -152,9 +152,11 @@ def states(data_path):
 
 
 def _prior_sac(prior_dir, states, target: float, **kwargs):
+    from stable_baselines3.common.logger import Logger
+
     from raps.agents.sb3.prior_sac import PriorSAC
 
-    return PriorSAC(
+    model = PriorSAC(
         "MlpPolicy",
         SkillSpace(states),
         prior_path=str(prior_dir),
@@ -165,6 +167,9 @@ def _prior_sac(prior_dir, states, target: float, **kwargs):
         seed=0,
         **kwargs,
     )
+    # No outputs, and no stray dated folder in the temp dir (SB3's default logger makes one per learn).
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 @pytest.mark.parametrize(("target", "direction"), [(-1e6, 1), (1e6, -1)])

@@ -263,6 +263,7 @@ SAC: dict[str, Domain] = {
     "demo_plans": Rule("a directory of plan files (raps plan --save) or None", _path),
     "bc_steps": COUNT,
     "bc_learning_rate": RATE,
+    "critic_warmup": COUNT,
     "her": Flag(),
     "her_goals": POSITIVE,
     "her_strategy": Choice(GOAL_STRATEGIES),

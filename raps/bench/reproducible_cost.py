@@ -108,7 +108,7 @@ class _Worker:
         env.close()
 
     def _build_sac(self, env, sizes: Sizes, rng) -> None:
-        from stable_baselines3.common.logger import configure
+        from stable_baselines3.common.logger import Logger
 
         from raps.agents.sb3.config import SACConfig
         from raps.agents.sb3.models import make_sac
@@ -117,7 +117,8 @@ class _Worker:
         cfg = SACConfig(batch_size=sizes.sac_batch, net_arch=sizes.sac_net, buffer_size=sizes.sac_buffer)
         # gamma 1 - 1/H over Meta-World's 5 primitives (what it is does not change the work).
         model = make_sac(cfg, env, "state", 0.8, 0, "cpu", codec.num_primitives, tuple(codec.arg_slices))
-        model.set_logger(configure(None, []))
+        # A logger with no outputs: SB3's configure(None) would make a stray dated folder in the temp dir.
+        model.set_logger(Logger(folder=None, output_formats=[]))
         buf = model.replay_buffer
         n = sizes.sac_buffer
         buf.observations[:n] = rng.normal(size=buf.observations[:n].shape).astype(buf.observations.dtype)

@@ -50,6 +50,12 @@ class SACConfig:
     """Gradient steps of behaviour cloning (squared error of the actor's deterministic action to the
     demonstrated one) before SAC starts, on the demonstrations only (0: none)."""
     bc_learning_rate: float = 1e-3
+    critic_warmup: int = 0
+    """Gradient steps that fit only the critic (SAC's soft Bellman loss; actor and temperature held) at the
+    first update, on what the buffer holds then (0: none). With demonstrations and behaviour cloning, SAC's
+    first actor updates otherwise follow the gradient of a critic still near its random start and undo the
+    cloned policy within a few hundred updates (robosuite Door, docs/results/robosuite/READING.md); after
+    the warm-up the critic values the cloned behaviour, so they start from a critic that has learned it."""
     her: bool = False
     """Hindsight experience replay (beyond the paper): stored transitions are also replayed with goals
     the object reached later in their episode, rewarded by the task's success test. Sparse reward, state

@@ -63,6 +63,7 @@ def make_sac(
         **prior,
         **sac_options(cfg, n_primitives, arg_slices),
         self_imitation_capacity=cfg.self_imitation_capacity,
+        critic_warmup=cfg.critic_warmup,
         learning_rate=cfg.learning_rate,
         ent_coef_learning_rate=cfg.ent_coef_learning_rate,
         buffer_size=replay_capacity(cfg, obs),

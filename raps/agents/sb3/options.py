@@ -71,6 +71,11 @@ SUPPORT: dict[str, Support] = {
         algo=("sac",),
         control=("primitives",),
     ),
+    "sac.critic_warmup": Support(
+        "fits SAC's critic before its first update (SAC over a SPiRL prior has its own update)",
+        algo=("sac",),
+        control=tuple(c for c in CONTROLS if c != "spirl"),
+    ),
 }
 
 #: Features that do not combine, and why.
@@ -326,6 +331,26 @@ class PrimitiveExploration(OptionGroup):
         return {"primitive_explore": self.probability}
 
 
+@dataclass(frozen=True)
+class CriticWarmup(OptionGroup):
+    """`steps` gradient steps of the critic alone before SAC's first update."""
+
+    feature: ClassVar[str] = "sac.critic_warmup"
+    steps: int
+
+    @classmethod
+    def of(cls, sac: SACConfig) -> CriticWarmup:
+        return cls(getattr(sac, "critic_warmup", 0))  # absent from configs saved before it existed
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.steps)
+
+    def check_values(self) -> None:
+        if not _count(self.steps, 0):
+            raise ValueError(f"sac.critic_warmup must be a non-negative integer, got {self.steps!r}")
+
+
 def option_groups(cfg: TrainConfig) -> list[OptionGroup]:
     sac = cfg.sac
     return [
@@ -334,6 +359,7 @@ def option_groups(cfg: TrainConfig) -> list[OptionGroup]:
         Demonstrations.of(sac),
         SelfImitation.of(sac),
         PrimitiveExploration.of(sac),
+        CriticWarmup.of(sac),
     ]
 
 

@@ -1,12 +1,13 @@
-"""PrimitiveSAC: SB3's SAC with primitive exploration, self-imitation and the temperature's own
-learning rate (1e-4, Table 3, separate from actor and critic's 2e-4)."""
+"""PrimitiveSAC: SB3's SAC with primitive exploration, self-imitation, a critic warm-up and the
+temperature's own learning rate (1e-4, Table 3, separate from actor and critic's 2e-4)."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from stable_baselines3 import SAC
-from stable_baselines3.common.utils import update_learning_rate
+from stable_baselines3.common.utils import polyak_update, update_learning_rate
 
 from raps.agents.sb3.success_store import SuccessStore
 
@@ -23,6 +24,8 @@ class PrimitiveSAC(SAC):
     - self_imitation: the imitation term's weight (0: off); self_imitation_filter: the Q filter;
       self_imitation_capacity: transitions the success store keeps
     - ent_coef_learning_rate: the entropy temperature's own learning rate
+    - critic_warmup: gradient steps of the critic alone before the first update (`fit_critic`);
+      critic_warmup_done says whether they ran (saved: a resumed run does not fit again)
     """
 
     def __init__(
@@ -35,6 +38,7 @@ class PrimitiveSAC(SAC):
         self_imitation_filter: bool = False,
         self_imitation_capacity: int = 5000,
         ent_coef_learning_rate: float = 1e-4,
+        critic_warmup: int = 0,
         **kwargs,
     ):
         rate = ent_coef_learning_rate
@@ -45,6 +49,9 @@ class PrimitiveSAC(SAC):
         self.self_imitation, self.self_imitation_filter = float(self_imitation), bool(self_imitation_filter)
         self.successes = SuccessStore(self_imitation_capacity, seed=kwargs.get("seed") or 0)
         self.ent_coef_learning_rate = float(rate)
+        if isinstance(critic_warmup, bool) or not isinstance(critic_warmup, int) or critic_warmup < 0:
+            raise ValueError(f"critic_warmup must be an integer >= 0, got {critic_warmup!r}")
+        self.critic_warmup, self.critic_warmup_done = critic_warmup, False
         super().__init__(*args, **kwargs)
 
     def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
@@ -96,7 +103,38 @@ class PrimitiveSAC(SAC):
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self._imitation_batch_size = batch_size
+        if not getattr(self, "critic_warmup_done", True):  # models saved before it had no warm-up
+            if self.critic_warmup:
+                self.policy.set_training_mode(True)
+                loss = self.fit_critic(self.critic_warmup, batch_size)
+                self.logger.record("train/critic_warmup_loss", loss)
+            self.critic_warmup_done = True
         super().train(gradient_steps, batch_size)
+
+    def fit_critic(self, steps: int, batch_size: int) -> float:
+        """`steps` gradient steps of SAC's critic loss alone (the soft Bellman target of the current actor
+        and temperature, which stay as they are; the target critic follows by Polyak averaging as in
+        SAC); returns the last batch's loss."""
+        ent_coef = torch.exp(self.log_ent_coef.detach()) if self.ent_coef_optimizer else self.ent_coef_tensor
+        loss = float("nan")
+        for step in range(steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            with torch.no_grad():
+                next_actions, next_log_prob = self.actor.action_log_prob(data.next_observations)
+                next_q = torch.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+                next_q = next_q.min(dim=1, keepdim=True).values - ent_coef * next_log_prob.reshape(-1, 1)
+                discounts = data.discounts if data.discounts is not None else self.gamma
+                target = data.rewards + (1 - data.dones) * discounts * next_q
+            current = self.critic(data.observations, data.actions)
+            critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in current)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            if step % self.target_update_interval == 0:
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+            loss = float(critic_loss.item())
+        return loss
 
     def _add_imitation_gradient(self, optimizer, args, kwargs) -> None:
         if self.self_imitation > 0 and len(self.successes):
