@@ -16,6 +16,9 @@ from raps.priors import load_prior
 from raps.priors.data import idle_rows, load_dataset, pairs
 from raps.priors.parrot import ConditionalRealNVP, Config, gaussian_log_prob
 
+# One worker runs every prior test: the session fixtures (prior_fixtures.py) are made once, not per worker.
+pytestmark = pytest.mark.xdist_group("priors")
+
 #: The session fixtures (shared with tests/test_priors.py).
 slide_data, parrot_dir = prior_fixtures.slide_data, prior_fixtures.parrot_dir
 

@@ -22,6 +22,9 @@ from raps.priors import METHODS, load_prior, read_info, train_prior
 from raps.priors.data import MIN_STD, Normaliser, load_dataset, split_episodes
 from raps.priors.training import weights_sha256
 
+# One worker runs every prior test: the session fixtures (prior_fixtures.py) are made once, not per worker.
+pytestmark = pytest.mark.xdist_group("priors")
+
 #: The session fixtures (shared with tests/test_parrot.py).
 slide_data, parrot_dir = prior_fixtures.slide_data, prior_fixtures.parrot_dir
 

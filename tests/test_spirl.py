@@ -18,6 +18,9 @@ from prior_fixtures import DATASET, TASK, data_path_kept  # noqa: E402
 from raps.priors import BehaviourPrior, load_prior, spirl, train_prior  # noqa: E402
 from raps.priors.base import read_info  # noqa: E402
 
+# One worker runs every prior test: the session fixtures (prior_fixtures.py) are made once, not per worker.
+pytestmark = pytest.mark.xdist_group("priors")
+
 #: The session fixture (shared with tests/test_priors.py and tests/test_parrot.py).
 slide_data = prior_fixtures.slide_data
 #: A small model that trains in seconds (the defaults are SPiRL's, see raps.priors.spirl).

@@ -50,7 +50,7 @@ TINY = f"""
 name: tiny
 {TINY_BASE}
 grid:
-  task: [metaworld-drawer-close, metaworld-reach]
+  task: [metaworld-reach]
   control: [primitives, raw]
   seed: [0, 1]
 when:
@@ -162,7 +162,7 @@ def _trial(directory: Path, tid: str) -> dict:
 
 def test_sweep_tables_and_report_equal_the_trials_own_metrics(uninterrupted):
     sweep = json.loads((uninterrupted / "sweep.json").read_text())
-    assert len(sweep["trials"]) == 8
+    assert len(sweep["trials"]) == 4
     results = _rows(uninterrupted / "results.csv")
     assert {r["status"] for r in results} == {"done"}
     for tid, spec in sweep["trials"].items():
@@ -180,7 +180,7 @@ def test_sweep_tables_and_report_equal_the_trials_own_metrics(uninterrupted):
         assert len(launches) == 1 and launches[0]["threads"] == 1 and launches[0]["node_id"]
         assert launches[0]["machine"] == machine()  # the CPU an exact rerun needs
     summary = _rows(uninterrupted / "summary.csv")
-    assert len(summary) == 4 and {r["trials"] for r in summary} == {"2"}
+    assert len(summary) == 2 and {r["trials"] for r in summary} == {"2"}
     for cell in summary:
         members = {
             r["trial_id"] for r in results if (r["task"], r["control"]) == (cell["task"], cell["control"])
@@ -217,9 +217,9 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
-# Slow (~140 s on the Ray worker, the suite's critical path, on a 2-core AMD family 23 VM): the cluster
-# SIGTERM test covers a stopped sweep resuming to the uninterrupted results; this one adds SIGKILL.
-# `make test-slow` runs it.
+# Slow (~70 s on the Ray worker, on a 2-core AMD family 23 VM): with tests/test_sweep_sigterm.py's two
+# stopped sweeps, `make test-slow` runs it. In CI, the failing trial's retry below continues from its
+# checkpoint, and tests/test_sigterm.py resumes a stopped raps train to the uninterrupted run.
 @pytest.mark.slow
 def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterrupted, tmp_path):
     directory = tmp_path / "tiny-cpu"

@@ -488,9 +488,21 @@ def test_figure_colours_tell_every_kitchen_primitive_apart():
     assert len({matplotlib.colors.to_hex(c) for c in colours.values()}) == len(PRIMITIVE_NAMES) >= 12
 
 
-def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path):
+def _without_figures(monkeypatch) -> None:
+    """REPORT.md without drawing its figures (tests of its text; the figures have their own tests)."""
+    from raps.sweep import report
+
+    for name in ("plot_curves", "plot_usage", "plot_aggregates"):
+        monkeypatch.setattr(report, name, lambda *args, **kwargs: [])
+    for name in ("plot_unique", "plot_task_counts"):
+        monkeypatch.setattr(report, name, lambda *args, **kwargs: None)
+    monkeypatch.setattr(report, "plot_final_bars", lambda sweep, records, out: out / "final_success.png")
+
+
+def test_report_embeds_the_hand_written_reading_and_never_writes_it(tmp_path, monkeypatch):
     from raps.sweep.report import write_report
 
+    _without_figures(monkeypatch)
     _fake_sweep(tmp_path / "s", with_usage=False)
     out = tmp_path / "out"
     out.mkdir()

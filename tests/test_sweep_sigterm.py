@@ -162,6 +162,11 @@ def _trial_ids(directory: Path) -> list[str]:
     return sorted(json.loads((directory / "sweep.json").read_text())["trials"])
 
 
+# Slow (~140 s on the Ray worker, on a 2-core AMD family 23 VM; with it the suite passed 20 minutes there):
+# `make test-slow` runs it and the local-Ray test below. In CI, tests/test_sigterm.py stops and resumes one
+# raps train, the way every trial of a stopped sweep is stopped, and the unit test at the end covers which
+# trials the driver waits for.
+@pytest.mark.slow
 def test_a_sweep_on_a_cluster_stopped_by_sigterm_resumes_to_the_uninterrupted_results(
     files, uninterrupted, tmp_path
 ):
@@ -198,8 +203,7 @@ def test_a_sweep_on_a_cluster_stopped_by_sigterm_resumes_to_the_uninterrupted_re
         cluster.shutdown()
 
 
-# Slow (~60 s on the Ray worker, the suite's critical path): the cluster test above covers the stop;
-# this one adds the second SIGTERM. Run with -m slow.
+# Slow (~60 s on the Ray worker): beside the cluster test above, a local Ray and the second SIGTERM.
 @pytest.mark.slow
 def test_a_local_sweep_stopped_by_sigterm_and_a_second_one_resumes_to_the_uninterrupted_results(
     files, uninterrupted, tmp_path
