@@ -217,10 +217,8 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
-# Slow (~70 s on the Ray worker, on a 2-core AMD family 23 VM): with tests/test_sweep_sigterm.py's two
-# stopped sweeps, `make test-slow` runs it. In CI, the failing trial's retry below continues from its
-# checkpoint, and tests/test_sigterm.py resumes a stopped raps train to the uninterrupted run.
-@pytest.mark.slow
+# The CI test of an interrupted sweep resuming (tests/test_sweep_sigterm.py's two stopped sweeps are
+# slow, `make test-slow`).
 def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterrupted, tmp_path):
     directory = tmp_path / "tiny-cpu"
     hook, held = tmp_path / "hook", tmp_path / "held"

@@ -163,9 +163,9 @@ def _trial_ids(directory: Path) -> list[str]:
 
 
 # Slow (~140 s on the Ray worker, on a 2-core AMD family 23 VM; with it the suite passed 20 minutes there):
-# `make test-slow` runs it and the local-Ray test below. In CI, tests/test_sigterm.py stops and resumes one
-# raps train, the way every trial of a stopped sweep is stopped, and the unit test at the end covers which
-# trials the driver waits for.
+# `make test-slow` runs it and the local-Ray test below. In CI, tests/test_sweep.py resumes a sweep whose
+# driver was killed, tests/test_sigterm.py stops and resumes one raps train (as a stopped sweep stops each
+# trial), and the unit test at the end covers which trials the driver waits for.
 @pytest.mark.slow
 def test_a_sweep_on_a_cluster_stopped_by_sigterm_resumes_to_the_uninterrupted_results(
     files, uninterrupted, tmp_path
