@@ -2,11 +2,17 @@
 # (robosuite Door) and on the Panda (robosuite Lift), each final policy then evaluated zero-shot on all
 # seven arms, 20 episodes each from held-out placements (task seed 1000). The paper trained from pixels
 # and transferred xArm 7 -> xArm 6 (100%); robosuite 1.5 has no xArm 6. `cross-robot.yaml` clones the
-# scripted solution instead (the pipeline without learning); this file learns the policy.
+# scripted solution instead (the pipeline without learning); this file learns the policy by RL, started
+# from the scripted solution on the training arm: plain sparse-reward SAC never met the reward in the
+# robosuite grid's budgets (docs/results/robosuite/READING.md), so at the cpu scale SAC starts from 300
+# scripted episodes in its buffer (hand starts moved by up to 0.3 m), an actor cloned from the successful
+# ones, a small fixed entropy temperature (0.001: at SAC's 0.1 the entropy bonus of the saturated clone
+# dominates its soft values and the first updates undo it) and self-imitation (weight 10), the setting
+# that kept and improved the clone on the XArm7 Door probe (READING.md).
 name: cross-robot-rl
 description: >-
-  robosuite Door on XArm7 and Lift on Panda: RL over primitives from state, then the final policy on
-  every arm zero-shot.
+  robosuite Door on XArm7 and Lift on Panda: RL over primitives from state (from scripted
+  demonstrations at the cpu scale), then the final policy on every arm zero-shot.
 base:
   control: primitives
   reward: sparse
@@ -51,9 +57,12 @@ scales:
     # primitives cost ~15% more simulation): Door on the XArm7 4,000 decisions, Lift on the Panda 7,000;
     # 500 random decisions before the first update. Two at a time (6 runs: ~3 CPU-hours, plus 7 x 20
     # evaluation episodes per run after training). 15 evaluations during training, 2 episodes each, from
-    # seeded hand offsets.
+    # seeded hand offsets. Demonstrations and cloning cost ~6 CPU minutes a run on top (XArm7 Door: 290 s
+    # for the 300 episodes, 85 s for the cloning).
     base: {algo: sac, obs: state, sac.learning_starts: 500, video: false, eval_count: 15,
-           eval_starts: offsets, eval_episodes: 2, checkpoint_every: 1000, log_every: 100}
+           eval_starts: offsets, eval_episodes: 2, checkpoint_every: 1000, log_every: 100,
+           sac.demos: 300, sac.demo_start_noise: 0.3, sac.bc_steps: 5000, sac.ent_coef: "0.001",
+           sac.self_imitation: 10.0}
     when:
       - if: {task: robosuite-door}
         set: {total_steps: 4000}
