@@ -538,6 +538,9 @@ def test_a_combined_report_gathers_each_sweeps_report_claims_and_summary(tmp_pat
     experiment = tmp_path / "a" / "experiment.yaml"
     data = yaml.safe_load(experiment.read_text())
     experiment.write_text(yaml.safe_dump({**data, "description": "Two tasks,\n  two controls."}))
+    # One finished trial of the first sweep has a post-training evaluation (its policy on another arm).
+    done = sorted((tmp_path / "a" / "trials").glob("*/done.json"))[0]
+    done.write_text(json.dumps({"evaluations": {"on-ur5e": {"success": 0.4, "episodes": 20}}}))
     out = tmp_path / "out"
     out.mkdir()
     (out / "READING.md").write_text("# Reading\n\nBoth sweeps agree.\n")
@@ -558,6 +561,11 @@ def test_a_combined_report_gathers_each_sweeps_report_claims_and_summary(tmp_pat
     single = list(csv.DictReader(open(out / "study-single" / "summary.csv")))
     assert [r["final_success_mean"] for r in rows[:4]] == [r["final_success_mean"] for r in single]
     assert (out / "READING.md").read_text() == "# Reading\n\nBoth sweeps agree.\n"
+    # The post-training evaluation is tabled in that sweep's report and in the combined one, once.
+    assert "## Post-training evaluations" in (out / "study-single" / "REPORT.md").read_text()
+    assert (
+        text.count("| seeds | on-ur5e |") == 1 and "| 2 | 0.40 (0.40) |" in text
+    )  # 2 seeds done, 1 evaluated
 
 
 def test_a_combined_report_refuses_an_experiment_given_twice_or_a_non_sweep(tmp_path):
@@ -908,3 +916,32 @@ def test_a_resume_given_max_concurrent_starts_tunes_side_over_at_that_limit(tmp_
         assert (kept / "state.json").read_text() == "{}"
         runner._fit(directory, exp, exp.trials(), options)  # nothing to move the second time
         assert len(list(directory.glob("tune.old-*"))) == 1 and made[1][:2] == ("new", 1)
+
+
+def test_the_report_tables_post_training_evaluations_per_cell_in_seed_order():
+    from raps.sweep.report import _evaluations_section
+    from raps.sweep.results import TrialRecord
+
+    def record(tid, task, seed, ur5e, panda, status="done"):
+        evaluations = {
+            "on-ur5e": {"success": ur5e, "episodes": 20},
+            "on-panda": {"success": panda, "episodes": 20},
+        }
+        return TrialRecord(tid, {"task": task, "seed": seed}, status, evaluations=evaluations)
+
+    sweep = {"axes": ["task", "seed"], "replicates": ["seed"]}
+    records = [
+        record("a", "door", 10, 0.5, 0.0),
+        record("b", "door", 2, 0.25, 0.1),
+        record("c", "door", 0, 0.0, 0.2),
+        record("d", "lift", 0, 1.0, 1.0),
+        record("e", "lift", 1, 0.0, 0.0, status="failed"),  # not counted: its policy is no final one
+    ]
+    lines = _evaluations_section(sweep, records)
+    table = [line for line in lines if line.startswith("| ")]
+    # Columns in the experiment's order (on-ur5e first), seeds in numeric order (0, 2, 10).
+    assert table[0] == "| task | seeds | on-ur5e | on-panda |"
+    assert table[1] == "| door | 3 | 0.25 +- 0.25 (0.00, 0.25, 0.50) | 0.10 +- 0.10 (0.20, 0.10, 0.00) |"
+    assert table[2] == "| lift | 1 | 1.00 (1.00) | 1.00 (1.00) |"
+    assert "20 episodes each" in " ".join(lines)
+    assert _evaluations_section(sweep, [TrialRecord("f", {"task": "door", "seed": 0}, "done")]) == []

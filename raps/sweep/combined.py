@@ -21,6 +21,7 @@ from raps.sweep.report import (
     READING,
     _experiment,
     claim_rows,
+    evaluations_table,
     md_table,
     reading_section,
     summary_table,
@@ -92,6 +93,7 @@ def write_combined_report(
         rows, problem = claim_rows(directory, sweep, records, late_fraction)
         claims += [[name, *row] for row in rows] or [[name, problem, "", "", "", ""]]
         summaries += [f"### {name}", "", *summary_table(sweep, records, late_fraction), ""]
+        summaries += evaluations_table(sweep, records)
         figures += [f"### {name}", ""] + [f"![{name}: {p.stem}]({name}/{p.name})" for p in drawn] + [""]
         commands += [
             f"- {name}: "

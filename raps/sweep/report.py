@@ -107,6 +107,54 @@ def _summary_section(sweep: dict, records: list[TrialRecord], late_fraction: flo
     ]
 
 
+def _seed_order(seed) -> tuple:
+    try:
+        return (0, float(seed), "")
+    except (TypeError, ValueError):
+        return (1, 0.0, tables.param_text(seed))
+
+
+def evaluations_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    """The experiment's post-training evaluations (`evaluations:`, e.g. the final policy on other arms)
+    as a markdown table with its caption: per cell, each evaluation's success as mean +- std over the
+    seeds and each seed's value; no lines where the experiment has none."""
+    names = list(dict.fromkeys(n for r in records for n in r.evaluations))  # the experiment's order
+    if not names:
+        return []
+    cell_axes = [a for a in sweep["axes"] if a not in sweep.get("replicates", ["seed"])]
+    cells: dict[tuple, list[TrialRecord]] = {}
+    for record in records:
+        if record.status == "done":
+            cells.setdefault(tables.cell_key(record.params, cell_axes), []).append(record)
+    rows = []
+    for key, members in cells.items():
+        members = sorted(members, key=lambda r: _seed_order(r.params.get("seed")))
+        row = [*key, str(len(members))]
+        for name in names:
+            values = [float(r.evaluations[name]["success"]) for r in members if name in r.evaluations]
+            if not values:
+                row.append("-")
+                continue
+            mean, std = tables.mean_std(values)
+            spread = f" +- {std:.2f}" if std is not None else ""
+            row.append(f"{mean:.2f}{spread} ({', '.join(f'{v:.2f}' for v in values)})")
+        rows.append(row)
+    episodes = sorted({int(r.evaluations[n].get("episodes", 0)) for r in records for n in r.evaluations})
+    return [
+        "Each finished run's final policy, evaluated after training as the experiment's `evaluations:` "
+        f"say ({'/'.join(map(str, episodes))} episodes each): success as mean +- std over the seeds, "
+        "then each seed's value in seed order.",
+        "",
+        *md_table([*cell_axes, "seeds", *names], rows),
+        "",
+    ]
+
+
+def _evaluations_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
+    table = evaluations_table(sweep, records)
+    return ["## Post-training evaluations", "", *table] if table else []
+
+
 def _machine_section(sweep: dict, records: list[TrialRecord]) -> list[str]:
     out = ["## Machine", ""]
     for inv in sweep.get("invocations", []):
@@ -524,6 +572,7 @@ def write_report_with_figures(
         _failures_section(records)
         + _summary_section(sweep, records, late_fraction)
         + protocol_section(sweep, records)
+        + _evaluations_section(sweep, records)
         + _tasks_section(sweep, records, late_fraction, ceiling, ceiling_tasks, horizon)
         + _claims_section(directory, sweep, records, late_fraction)
     )
