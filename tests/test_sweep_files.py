@@ -563,9 +563,8 @@ def test_a_combined_report_gathers_each_sweeps_report_claims_and_summary(tmp_pat
     assert (out / "READING.md").read_text() == "# Reading\n\nBoth sweeps agree.\n"
     # The post-training evaluation is tabled in that sweep's report and in the combined one, once.
     assert "## Post-training evaluations" in (out / "study-single" / "REPORT.md").read_text()
-    assert (
-        text.count("| seeds | on-ur5e |") == 1 and "| 2 | 0.40 (0.40) |" in text
-    )  # 2 seeds done, 1 evaluated
+    # (its cell has 2 seeds done, 1 of them evaluated)
+    assert text.count("| seeds | on-ur5e |") == 1 and "| 2 | 0.40 (0.40) |" in text
 
 
 def test_a_combined_report_refuses_an_experiment_given_twice_or_a_non_sweep(tmp_path):

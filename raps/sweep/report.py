@@ -121,11 +121,7 @@ def evaluations_table(sweep: dict, records: list[TrialRecord]) -> list[str]:
     names = list(dict.fromkeys(n for r in records for n in r.evaluations))  # the experiment's order
     if not names:
         return []
-    cell_axes = [a for a in sweep["axes"] if a not in sweep.get("replicates", ["seed"])]
-    cells: dict[tuple, list[TrialRecord]] = {}
-    for record in records:
-        if record.status == "done":
-            cells.setdefault(tables.cell_key(record.params, cell_axes), []).append(record)
+    cell_axes, cells = tables.cells_of(sweep, [r for r in records if r.status == "done"])
     rows = []
     for key, members in cells.items():
         members = sorted(members, key=lambda r: _seed_order(r.params.get("seed")))

@@ -301,13 +301,19 @@ def cell_key(params: dict, cell_axes: list[str]) -> tuple:
     return tuple(param_text(params.get(a)) for a in cell_axes)
 
 
-def summary_rows(
-    sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
-) -> tuple[list[str], list[dict]]:
+def cells_of(sweep: dict, records: list[TrialRecord]) -> tuple[list[str], dict[tuple, list[TrialRecord]]]:
+    """The sweep's cell axes (every axis but the replicates) and its records by cell, in record order."""
     cell_axes = [a for a in sweep["axes"] if a not in sweep.get("replicates", ["seed"])]
     cells: dict[tuple, list[TrialRecord]] = {}
     for record in records:
         cells.setdefault(cell_key(record.params, cell_axes), []).append(record)
+    return cell_axes, cells
+
+
+def summary_rows(
+    sweep: dict, records: list[TrialRecord], late_fraction: float | None = None
+) -> tuple[list[str], list[dict]]:
+    cell_axes, cells = cells_of(sweep, records)
     eval_names = sorted({n for r in records for n in r.evaluations})
     columns = [*cell_axes, "trials", "finished", "failures"]
     columns += [f"{name}_{s}" for name in SUMMARY_LATE for s in ("mean", "std")]
