@@ -427,10 +427,10 @@ def _prior(options, _args: Sequence[str]) -> int:
     from raps.priors import read_info, train_prior
 
     if not isinstance(options, Train):
-        info = read_info(options.prior)
+        info = read_info(options.prior, finished=False)
         keys = ("method", "dataset", "state_dim", "action_dim", "latent_dim", "latent_bound")
         keys += ("steps_per_decision", "steps_done", "seed", "held_out", "cost", "weights_sha256", "commit")
-        keys += ("machine", "kernels")
+        keys += ("machine", "kernels", "in_progress")
         record = info.record
         print(
             json.dumps(

@@ -127,6 +127,53 @@ def test_resume_equals_an_uninterrupted_run(slide_data, tmp_path):
     assert any((tmp_path / "split" / "tb").iterdir())  # TensorBoard events
 
 
+def test_a_resume_stopped_midway_leaves_no_prior_that_loads(slide_data, tmp_path, monkeypatch):
+    """A finished prior resumed for more steps and killed before the end: its prior.json says so and
+    nothing loads it (not the earlier model.pt beside it, nor SPiRL's provisional latent bound)."""
+    import raps.priors.training as training
+
+    out = tmp_path / "prior"
+    config = METHODS["spirl"].Config(
+        steps=20, hidden=16, batch_size=16, held_out=0.25, eval_every=20, checkpoint_every=20
+    )
+    with data_path_kept():
+        train_prior("spirl", DATASET, out, data_path=slide_data[0], config=config)
+    finished = read_info(out)
+    assert finished.latent_bound > 0 and "in_progress" not in finished.record
+
+    real = training._checkpoint
+
+    def killed_at_40(out_dir, model, optimizer, generator, step, cpu, wall):
+        if step == 40:
+            raise KeyboardInterrupt  # as a SIGINT there: the run ends before its last writes
+        real(out_dir, model, optimizer, generator, step, cpu, wall)
+
+    monkeypatch.setattr(training, "_checkpoint", killed_at_40)
+    with data_path_kept(), pytest.raises(KeyboardInterrupt):
+        train_prior("spirl", None, out, steps=40, resume=True)
+    monkeypatch.setattr(training, "_checkpoint", real)
+    assert (out / "model.pt").is_file()  # the first training's, still there
+    with pytest.raises(ValueError, match=r"still in training \(step 20 of 40.*--resume"):
+        load_prior(out)
+    with pytest.raises(ValueError, match="still in training"):
+        raps.make(TASK, control="spirl", prior=out)
+    assert read_info(out, finished=False).record["in_progress"] is True  # what raps prior info shows
+
+    # Another resume finishes it: the bound is measured again and the mark is gone.
+    with data_path_kept():
+        train_prior("spirl", None, out, steps=40, resume=True)
+    done = read_info(out)
+    assert done.steps_done == 40 and done.latent_bound > 0 and "in_progress" not in done.record
+    assert load_prior(out).latent_bound == done.latent_bound
+
+    # A dataset collected again under the same id is not silently continued on.
+    record = json.loads((out / "prior.json").read_text())
+    record["dataset"]["episodes"] += 1
+    (out / "prior.json").write_text(json.dumps(record))
+    with data_path_kept(), pytest.raises(ValueError, match="is not the one the prior .* episodes changed"):
+        train_prior("spirl", None, out, steps=60, resume=True)
+
+
 # ---- the controls --------------------------------------------------------------------------------
 @pytest.mark.parametrize("method", ["parrot", "spirl"])
 def test_prior_controls_pass_check_env_and_keep_the_info_contract(prior_dirs, method):

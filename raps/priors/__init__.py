@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 from pathlib import Path
 
 from raps.priors.base import (
@@ -98,7 +99,24 @@ def train_prior(
         config = dataclasses.replace(config, **changes)
     config.check()
     dataset = load_dataset(dataset_id, data_path)
+    if saved is not None:
+        _check_same_dataset(saved["dataset"], dataset.record(), out_dir)
     return m.train(config, dataset, Path(out_dir), resume=saved is not None)
+
+
+def _check_same_dataset(saved: dict, now: dict, out_dir) -> None:
+    """A resumed prior continues on the very data it started on: a dataset collected again under the same
+    id (other episodes, seeds or commit) would change the split and batches under the restored state."""
+    from raps.priors.training import _plain
+
+    now = json.loads(json.dumps(now, default=_plain))  # as prior.json stores it
+    changed = [k for k in ("metadata", "episodes") if saved.get(k) != now.get(k)]
+    if changed:
+        raise ValueError(
+            f"--resume: dataset {now['id']!r} is not the one the prior in {str(out_dir)!r} was trained on "
+            f"(its {' and '.join(changed)} changed; was it collected again?): train a new prior with "
+            "another --out"
+        )
 
 
 __all__ = [

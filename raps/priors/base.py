@@ -47,6 +47,8 @@ METHOD_NAMES = ("spirl", "parrot")
 STEPS_PER_DECISION = {"spirl": 10, "parrot": 1}
 PRIOR_FILE = "prior.json"
 MODEL_FILE = "model.pt"
+#: prior.json's mark of a training that has not finished (`raps.priors.training.fit` drops it last).
+IN_PROGRESS = "in_progress"
 
 
 @runtime_checkable
@@ -96,8 +98,9 @@ class PriorInfo:
         return hashlib.sha256((self.path / PRIOR_FILE).read_bytes()).hexdigest()
 
 
-def read_info(path) -> PriorInfo:
-    """The PriorInfo of a saved prior directory; a clear ValueError if it is not one."""
+def read_info(path, *, finished: bool = True) -> PriorInfo:
+    """The PriorInfo of a saved prior directory; a clear ValueError if it is not one, or, with
+    `finished` (what every control needs), if its training has not finished."""
     if path is None or str(path) == "":
         raise ValueError("no prior given: pass prior=PATH, a directory written by raps prior train")
     path = Path(path)
@@ -120,6 +123,14 @@ def read_info(path) -> PriorInfo:
     method = record.get("method")
     if method not in METHOD_NAMES:
         raise ValueError(f"{file}: method {method!r} is not one of {list(METHOD_NAMES)}")
+    if finished and record.get(IN_PROGRESS):
+        raise ValueError(
+            f"prior {str(path)!r} is still in training (step {record.get('steps_done', 0)} of "
+            f"{record.get('config', {}).get('steps', '?')}; a run was stopped or is running): finish it "
+            "with raps prior train ... --resume before using it"
+        )
+    if finished and not float(record.get("latent_bound", 0)) > 0:
+        raise ValueError(f"{file}: latent_bound {record.get('latent_bound')!r} must be a positive number")
     data = record.get("dataset", {}).get("metadata", {})
     return PriorInfo(
         path=path,
@@ -167,6 +178,7 @@ def decision_horizon(raw_horizon: int, steps_per_decision: int) -> int:
 
 __all__ = [
     "FORMAT",
+    "IN_PROGRESS",
     "METHOD_NAMES",
     "MODEL_FILE",
     "PRIOR_FILE",

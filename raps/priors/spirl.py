@@ -40,7 +40,7 @@ from torch.distributions import Independent, Normal
 
 from raps.priors.base import MODEL_FILE, read_info
 from raps.priors.data import MIN_STD, NORMALISED_CLIP, Normaliser, PriorDataset, split_episodes
-from raps.priors.training import FitResult, TrainingConfig, base_record, fit, init_seeded, write_json
+from raps.priors.training import FitResult, TrainingConfig, base_record, fit, init_seeded
 
 METHOD = "spirl"
 #: Raw control periods one skill drives.
@@ -290,16 +290,15 @@ def train(config: Config, dataset: PriorDataset, out_dir: Path, *, resume: bool 
         split={"train_episodes": len(train_idx), "held_out_episodes": len(held_idx)},
         chunks={"train": len(train_chunks), "held_out": len(held_chunks)},
     )
-    result = fit(out_dir, config, model, loss, held_out, record, resume=resume)
-    bound = config.latent_bound or measure_latent_bound(model, train_chunks.states[:, 0], config.seed)
-    record = {**read_info(out_dir).record, "latent_bound": float(bound)}
-    record["latent_bound_rule"] = (
-        "fixed by the config"
-        if config.latent_bound
-        else "99.5th percentile of |z| ~ p(z|s) at the training states"
-    )
-    write_json(Path(out_dir) / "prior.json", record)
-    return result
+
+    def finish(model: SpirlModel) -> dict:
+        if config.latent_bound:
+            return {"latent_bound": float(config.latent_bound), "latent_bound_rule": "fixed by the config"}
+        bound = measure_latent_bound(model, train_chunks.states[:, 0], config.seed)
+        rule = "99.5th percentile of |z| ~ p(z|s) at the training states"
+        return {"latent_bound": float(bound), "latent_bound_rule": rule}
+
+    return fit(out_dir, config, model, loss, held_out, record, resume=resume, finish=finish)
 
 
 # ---- the behaviour prior ---------------------------------------------------------------------------

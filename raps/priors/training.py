@@ -24,7 +24,7 @@ from pathlib import Path
 
 import torch
 
-from raps.priors.base import FORMAT, MODEL_FILE, PRIOR_FILE
+from raps.priors.base import FORMAT, IN_PROGRESS, MODEL_FILE, PRIOR_FILE
 
 CHECKPOINTS = "checkpoints"
 #: Checkpoints kept (the latest ones; older ones are removed once a newer one is complete).
@@ -140,9 +140,15 @@ def fit(
     *,
     resume: bool = False,
     parameters=None,
+    finish: Callable[[torch.nn.Module], dict] | None = None,
 ) -> FitResult:
     """Train `model` for `config.steps` gradient steps (see the module docstring); writes prior.json
-    (from `record`) at the start, at each checkpoint and at the end, model.pt at the end."""
+    (from `record`) at the start, at each checkpoint and at the end, model.pt at the end. `finish(model)`
+    returns the fields measured on the trained model (SPiRL's latent bound), written with the last record.
+
+    Until that last write prior.json says `"in_progress": true`, and `read_info` refuses to hand such a
+    prior to a control: a kill mid-training (or mid-resume, beside an earlier model.pt) never leaves a
+    directory that loads as a finished prior."""
     out_dir = Path(out_dir)
     torch.set_num_threads(config.threads)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -159,7 +165,7 @@ def fit(
         optimizer.load_state_dict(saved["optimizer"])
         generator.set_state(saved["generator"])
         step, cpu_before, wall_before = int(saved["step"]), float(saved["cpu_seconds"]), float(saved["wall"])
-    record = {**record, "steps_done": step}
+    record = {**record, "steps_done": step, IN_PROGRESS: True}
     write_json(out_dir / PRIOR_FILE, record)
     from torch.utils.tensorboard import SummaryWriter
 
@@ -194,9 +200,12 @@ def fit(
         cpu, wall = costs()
     finally:
         writer.close()
+    extra = _finish(model, finish)
     torch.save(model.state_dict(), out_dir / MODEL_FILE)
+    record = {k: v for k, v in record.items() if k != IN_PROGRESS}
     record = {
         **record,
+        **extra,
         "steps_done": step,
         "held_out": held,
         "cost": {"cpu_seconds": cpu, "wall_seconds": wall},
@@ -214,6 +223,14 @@ def weights_sha256(state: dict) -> str:
     digest = hashlib.sha256()
     hash_tensors(digest, state)
     return digest.hexdigest()
+
+
+def _finish(model: torch.nn.Module, finish) -> dict:
+    if finish is None:
+        return {}
+    model.eval()
+    with torch.no_grad():
+        return dict(finish(model))
 
 
 def _evaluate(model: torch.nn.Module, evaluate) -> dict:
