@@ -3,6 +3,7 @@ answers, and per-trial late-window statistics (raps.sweep.results)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -234,6 +235,35 @@ def test_progress_and_solved_count_only_trained_evaluations():
     # The last fifth of 10,000 steps: the evaluations at 8,000, 9,000 and 10,000.
     assert trial_metrics(_curve([0.0] * 7 + [0.8] * 3))["solved"] == 1.0
     assert trial_metrics(_curve([0.0] * 7 + [0.8, 0.8, 0.6]))["solved"] == 0.0  # late mean 0.73
+    # (0.4 + 1.0 + 1.0) / 3 is 0.7999999999999999 in floating point: 0.8, solved.
+    edge = trial_metrics(_curve([0.0] * 7 + [0.4, 1.0, 1.0]))
+    assert edge["late_success"] < 0.8 and edge["solved"] == 1.0
+
+
+def test_an_axis_no_side_pins_is_compared_cell_by_cell_not_pooled_as_seeds():
+    # One seed per algo: pooling sac's and ppo's runs would make two "runs" per cell and decide.
+    grid = {"task": list(TASKS), "control": ["primitives", "raw"], "algo": ["sac", "ppo"], "seed": [0]}
+    records = []
+    for task in TASKS:
+        for control in ("primitives", "raw"):
+            for algo in ("sac", "ppo"):
+                record = _curve([0.0] * 5 + [1.0 if control == "primitives" else 0.0] * 5)
+                record.id = f"{task}-{control}-{algo}"
+                record.params = {"task": task, "control": control, "algo": algo, "seed": 0}
+                records.append(record)
+    (split,) = evaluate_claims([BEAT], list(grid), grid, records)
+    assert "per algo: compared cell by cell" in split.test
+    assert split.holds == "inconclusive" and "fewer than 2 runs" in split.details[0], split
+    pinned = {
+        **BEAT,
+        "left": {"control": "primitives", "algo": "sac"},
+        "right": {"control": "raw", "algo": "sac"},
+    }
+    assert "cell by cell" not in evaluate_claims([pinned], list(grid), grid, records)[0].test
+    # With two seeds per algo each cell has its spread and the claim is decided.
+    seeds = [dataclasses.replace(r, id=r.id + "-1", params={**r.params, "seed": 1}) for r in records]
+    grid2 = {**grid, "seed": [0, 1]}
+    assert evaluate_claims([BEAT], list(grid2), grid2, records + seeds)[0].holds == "holds"
 
 
 def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
@@ -286,6 +316,20 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert waiting.holds == "inconclusive" and "4 trials of its sides have not finished" in waiting.statistic
     failed = [dataclasses.replace(r, status="failed") if r.status == "pending" else r for r in staged]
     assert evaluate_claims([more], list(grid), grid, failed)[0].holds == "holds"  # failed: not waited for
+    # That stage done, its seeds without progress: the mean over tasks stays the seed every task has
+    # (averaging the chosen tasks over 3 runs and the rest over 1 would bias it low).
+    later = [
+        dataclasses.replace(
+            r, id=f"{r.id}-s{seed}", params={**r.params, "seed": seed}, rows=_curve([0.0] * 10).rows
+        )
+        for r in records
+        if r.params["task"] in ("t00", "t01")
+        for seed in (1, 2)
+    ]
+    (staged_done,) = evaluate_claims([more], list(grid), {**grid, "seed": [0, 1, 2]}, records + later)
+    assert staged_done.statistic.startswith(r_more.statistic.split(";")[0]), staged_done
+    assert "from seed 0, which every task has (8 later runs" in staged_done.statistic
+    assert evaluate_claims([more], list(grid), grid, records)[0].statistic == r_more.statistic
 
 
 def test_claims_across_tasks_are_checked():
@@ -330,20 +374,26 @@ def test_the_per_task_figure_and_the_planner_ceiling(tmp_path):
     }
     plans = tmp_path / "plans"
     plans.mkdir()
-    saved = (("a.json", "metaworld-t00", None, True), ("b.json", "metaworld-t07", 10, True))
-    saved += (("c.json", "metaworld-t08", None, False),)
-    for name, task, horizon, success in saved:
+    # name, task, horizon searched in, decisions it took, success, extra (start offset, another arm)
+    saved = (("a.json", "metaworld-t00", None, 5, True, {}), ("b.json", "metaworld-t07", 10, 8, True, {}))
+    saved += (("c.json", "metaworld-t08", None, 5, False, {}), ("d.json", "metaworld-t09", 10, 4, True, {}))
+    saved += (("e.json", "metaworld-t01", 5, 3, True, {"reset": {"options": {"start_offset": [0.01] * 3}}}),)
+    saved += (("f.json", "metaworld-t02", 5, 3, True, {"env": {"horizon": 5, "robot": "IIWA"}}),)
+    for name, task, horizon, decisions, success, extra in saved:
         plan = {
             "format": "raps-plan/1",
             "task": task,
             "task_seed": 42,
             "success": success,
             "env": {"horizon": horizon},
+            "actions": [[0.0] * 3] * decisions,
+            **extra,
         }
         (plans / name).write_text(json.dumps(plan))
-    ceiling = load_ceiling(plans)
-    assert set(ceiling) == {("metaworld-t00", 42), ("metaworld-t07", 42)}
-    assert ceiling[("metaworld-t07", 42)].horizon == 10
+    ceiling = load_ceiling(plans)  # not from an offset start, nor on another arm
+    assert set(ceiling) == {("metaworld-t00", 42), ("metaworld-t07", 42), ("metaworld-t09", 42)}
+    assert ceiling[("metaworld-t07", 42)].horizon == 8
+    assert ceiling[("metaworld-t09", 42)].horizon == 4  # found with 10 decisions, takes 4: fits 5
     path = plot_task_counts(
         sweep, records, tmp_path, ceiling={"metaworld-t00": 5, "metaworld-t07": 10}, horizon=5
     )

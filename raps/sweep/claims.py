@@ -21,14 +21,18 @@ group (`over`), the claim holds when at least the `holds` number of groups hold,
 too few could (holding plus inconclusive plus untested), and is inconclusive in between. Each result
 also gives the aggregates over all cells it compares (tasks x seeds): mean and IQM of each side with
 intervals and the overall probability of improvement. A group whose sides both never reached a
-threshold (time to it: inf) is not tested.
+threshold (time to it: inf) is not tested. A grid axis with several values that the claim pins on
+neither side (algo, under a claim about control) is compared value by value: each value's trials are
+a cell of their own, never more runs of one cell.
 
 Claims about how many tasks (`across: task`, the 50-task figure's "solve or make progress on N
 tasks"): each task's value is the mean of its runs' metric (for the 0/1 metrics progress and solved,
-the share of its runs that did), the statistic is the mean over tasks (left minus right for two sides,
-paired by task) with a 95% percentile bootstrap interval that resamples the tasks: the tasks are the
-sample, so a task with one run counts as one task (`holds` and MIN_RUNS do not apply); decided
-against the number on the right, or 0 for two sides.
+the share of its runs that did) over the seeds every task has (a later stage's seeds on the tasks
+its first seed chose would bias the mean over tasks; they count in the claims per task), the statistic
+is the mean over tasks (left minus right for two sides, paired by task) with a 95% percentile
+bootstrap interval that resamples the tasks: the tasks are the sample, so a task with one run counts
+as one task (`holds` and MIN_RUNS do not apply); decided against the number on the right, or 0 for
+two sides.
 
 Metrics (per trial, see `raps.sweep.results.trial_metrics`): late_success (mean eval success over the
 last fifth of the budget), held (share of those evaluations at >= 0.5), trained_best_success (the best
@@ -71,6 +75,8 @@ PREFIXED = ("final_usage:", "final_usage_rank:")
 
 
 HOLDS, NOT_HOLDS, INCONCLUSIVE, NOT_TESTED = "holds", "does not hold", "inconclusive", "not tested"
+#: How a claim's test says that it compares an axis it does not pin value by value.
+SPLIT_MARK = "compared cell by cell"
 #: The metric a claim compares unless it names one.
 DEFAULT_METRIC = "late_success"
 #: Trials whose CPU share (CPU time per CPU held over wall-clock) fell below this are left out of
@@ -227,9 +233,12 @@ def _describe(side, metric: str) -> str:
     return f"{side.get('metric', metric)}[{selectors or 'all trials'}]"
 
 
-def _values(side, default_metric: str, trials, group: dict) -> tuple[dict[str, list[float]], str]:
-    """The side's metric per task (one stratum per task; "" where task is no axis) over the finished
-    trials matching its selectors and the group."""
+def _values(
+    side, default_metric: str, trials, group: dict, split: tuple[str, ...] = ()
+) -> tuple[dict[str, list[float]], str]:
+    """The side's metric per stratum over the finished trials matching its selectors and the group: one
+    stratum per task ("" where task is no axis), and per value of each `split` axis (the cell axes the
+    claim pins on neither side, `_split_axes`: their trials are different cells, never one cell's runs)."""
     from raps.sweep.results import param_text
 
     metric = side.get("metric", default_metric)
@@ -237,13 +246,31 @@ def _values(side, default_metric: str, trials, group: dict) -> tuple[dict[str, l
     strata: dict[str, list[float]] = {}
     for params, m in trials:
         if metric in m and all(param_text(params.get(k)) == v for k, v in selectors.items()):
-            strata.setdefault(param_text(params.get("task")), []).append(m[metric])
+            key = param_text(params.get("task"))
+            key += "".join(f" {a}={param_text(params.get(a))}" for a in split)
+            strata.setdefault(key, []).append(m[metric])
     return strata, metric
+
+
+def _split_axes(claim: dict, axes, grid: dict, replicates, over: str | None) -> tuple[str, ...]:
+    """The grid axes with several values that a claim pins on neither side (nor groups by): comparing
+    per value of each keeps, e.g., an unpinned algo axis from pooling Dreamer's, SAC's and PPO's runs
+    into one cell whose spread is not a seed-to-seed one."""
+    pinned = {k for side in (claim["left"], claim["right"]) if isinstance(side, dict) for k in side}
+    return tuple(
+        a
+        for a in axes
+        if a not in pinned and a not in replicates and a not in ("task", over) and len(grid.get(a, [])) > 1
+    )
 
 
 def _decide(low: float, high: float, op: str, target: float, tolerance: float) -> str:
     """holds when the interval lies on the claim's side of `target` (for `~`: within the tolerance),
-    does not hold when it lies on the other side, otherwise inconclusive."""
+    does not hold when it lies on the other side, otherwise inconclusive. An end within rounding error
+    of the target is at it (a mean over tasks of 43 / 50 is 0.86)."""
+    from raps.sweep.results import EQUAL_WITHIN
+
+    low, high = (target if abs(x - target) < EQUAL_WITHIN else x for x in (low, high))
     if op == "~":
         if -tolerance <= low - target and high - target <= tolerance:
             return HOLDS
@@ -323,9 +350,15 @@ def _aggregates(left: dict, right, seed: int, with_mean: bool = True) -> str:
 
 
 def evaluate_claims(
-    claims: list[dict], axes: list[str], grid: dict, records, late_fraction: float | None = None
+    claims: list[dict],
+    axes: list[str],
+    grid: dict,
+    records,
+    late_fraction: float | None = None,
+    replicates: tuple[str, ...] = ("seed",),
 ) -> list[ClaimResult]:
-    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord)."""
+    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord);
+    `replicates`: the experiment's replicate axes (claims across tasks use the values all tasks have)."""
     from raps.sweep.results import LATE_FRACTION, param_text, trial_metrics
 
     fraction = LATE_FRACTION if late_fraction is None else late_fraction
@@ -338,13 +371,15 @@ def evaluate_claims(
         if "across" in claim:
             tasks = [param_text(fields.plain(v)) for v in grid.get("task", [])]
             waiting = [r.params for r in records if r.status in ("pending", "unfinished")]
-            out.append(_across_tasks(claim, [(r.params, metrics[r.id]) for r in done], tasks, waiting))
+            trials = [(r.params, metrics[r.id]) for r in done]
+            out.append(_across_tasks(claim, trials, tasks, waiting, replicates))
             continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
         )
         trials = [(r.params, metrics[r.id]) for r in done if not (wall and r.id in slow)]
         over, holds = _over(claim, axes), claim.get("holds", "most")
+        split = _split_axes(claim, axes, grid, replicates, over)
         tolerance = claim.get("tolerance", 0.1)
         groups = [{over: param_text(fields.plain(v))} for v in grid[over]] if over else [{}]
         counts = dict.fromkeys((HOLDS, NOT_HOLDS, INCONCLUSIVE, NOT_TESTED), 0)
@@ -352,10 +387,10 @@ def evaluate_claims(
         all_left, all_right = {}, {} if isinstance(claim["right"], dict) else claim["right"]
         for group in groups:
             label = group.get(over, "") if over else "all"
-            left, _ = _values(claim["left"], metric, trials, group)
+            left, _ = _values(claim["left"], metric, trials, group, split)
             right = claim["right"]
             if isinstance(right, dict):
-                right, _ = _values(right, metric, trials, group)
+                right, _ = _values(right, metric, trials, group, split)
                 if not right:
                     left = {}
             if not left:
@@ -375,6 +410,8 @@ def evaluate_claims(
         scope = f"{over}s" if over else "comparison"
         test = f"{_describe(claim['left'], metric)} {op} {_describe(claim['right'], metric)}"
         test += (f" (within {tolerance:g})" if op == "~" else "") + f" on {holds} of {len(groups)} {scope}"
+        if split:
+            test += f" (per {', '.join(split)}: {SPLIT_MARK})"
         if wall and slow:
             test += f" (without {len(slow)} trial(s) below CPU share {LOW_CPU_SHARE:g})"
         result = _result(claim, test, metric, over, holds, groups, counts, details, compared)
@@ -434,13 +471,53 @@ def _side_matches(side, params: dict) -> bool:
     return all(param_text(params.get(k)) == v for k, v in selectors.items())
 
 
-def _across_tasks(claim: dict, trials, grid_tasks: list[str], waiting: list[dict] = ()) -> ClaimResult:
+def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
+    """The trials whose replicate values (seeds) every task has on every side of the claim, and a note
+    of what was left out. A later stage that adds seeds only to the tasks whose first seed made progress
+    picks those tasks by their results: averaging each task over all its runs would then weigh the
+    chosen tasks' fresh (unselected) seeds against the others' single selected one and bias the mean
+    over tasks low on both sides. The extra seeds still count in the claims per task."""
+    if not replicates:
+        return trials, ""
+    from raps.sweep.results import param_text
+
+    metric = claim.get("metric", DEFAULT_METRIC)
+
+    def key(params: dict) -> tuple[str, ...]:
+        return tuple(param_text(params.get(a)) for a in replicates)
+
+    seen: dict[tuple[int, str], set] = {}
+    for i, side in enumerate((claim["left"], claim["right"])):
+        side_metric = side.get("metric", metric) if isinstance(side, dict) else metric
+        for params, m in trials:
+            if side_metric in m and _side_matches(side, params):
+                seen.setdefault((i, param_text(params.get("task"))), set()).add(key(params))
+    if not seen:
+        return trials, ""
+    common = set.intersection(*seen.values())
+    if not common or all(v == common for v in seen.values()):
+        return trials, ""
+    kept = [(p, m) for p, m in trials if key(p) in common]
+    values = ", ".join("/".join(k) for k in sorted(common))
+    left_out = sum(len(v - common) for v in seen.values())
+    note = (
+        f"; from {'/'.join(replicates)} {values}, which every task has ({left_out} later runs of some "
+        "tasks left out here: chosen by their first results, they would bias the mean over tasks)"
+    )
+    return kept, note
+
+
+def _across_tasks(
+    claim: dict, trials, grid_tasks: list[str], waiting: list[dict] = (), replicates=("seed",)
+) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
-    (left minus right, paired by task, for two sides), its interval from resampling the tasks. Decided
-    only once every task of the grid has finished runs on each side and no trial of a side is still to
-    run (`waiting`: the params of the pending and unfinished trials; a sweep's later stage adds runs to
-    tasks that have some). Until then the statistic is of the runs so far, the verdict inconclusive."""
+    (left minus right, paired by task, for two sides), its interval from resampling the tasks, over the
+    replicates (seeds) every task has (`_common_replicates`). Decided only once every task of the grid
+    has finished runs on each side and no trial of a side is still to run (`waiting`: the params of the
+    pending and unfinished trials; a sweep's later stage adds runs to tasks that have some). Until then
+    the statistic is of the runs so far, the verdict inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
+    trials, common_note = _common_replicates(claim, trials, replicates)
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
     two_sides = isinstance(right, dict)
@@ -458,7 +535,7 @@ def _across_tasks(claim: dict, trials, grid_tasks: list[str], waiting: list[dict
     iv = stats.task_interval(values, stats.seed_of(claim["claim"], "across"))
     verdict = _decide(iv.low, iv.high, op, target, claim.get("tolerance", 0.1))
     n = len(tasks)
-    statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}"
+    statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}{common_note}"
     missing = [t for t in grid_tasks if t not in tasks]
     to_run = [p for p in waiting if _side_matches(claim["left"], p) or _side_matches(claim["right"], p)]
     if missing and verdict != INCONCLUSIVE:

@@ -296,7 +296,7 @@ def claim_results(
         return [], problem
     if not exp.claims:
         return [], "The experiment file lists no claims."
-    return evaluate_claims(exp.claims, exp.axes, exp.grid, records, late_fraction), ""
+    return evaluate_claims(exp.claims, exp.axes, exp.grid, records, late_fraction, exp.replicates), ""
 
 
 CLAIM_COLUMNS = ["claim", "test", "statistic [95% interval]", "runs", "verdict"]
@@ -319,11 +319,17 @@ CLAIMS_NOTE = (
     "holds on enough tasks, cannot, or is inconclusive in between; the aggregates are over all its cells "
     "(tasks x seeds). A claim without a `metric` compares late_success."
 )
+SPLIT_NOTE = (
+    " A grid axis with several values that a claim pins on neither side is compared value by value "
+    "(its test says so): each value's trials are a cell of their own."
+)
 
 
 ACROSS_NOTE = (
     " A claim *across tasks* is about how many tasks: each task's value is the share of its runs (the "
-    "mean of their metric), the statistic the mean over tasks (left minus right, paired by task), and its "
+    "mean of their metric) among the seeds every task has (seeds added later to the tasks a first seed "
+    "chose count in the claims per task, not here: they would bias the mean over tasks), the statistic "
+    "the mean over tasks (left minus right, paired by task), and its "
     "interval resamples the tasks (a percentile bootstrap, seeded); a task with one run counts as one task."
 )
 
@@ -331,6 +337,7 @@ ACROSS_NOTE = (
 def _claims_section(
     directory: Path, sweep: dict, records: list[TrialRecord], late_fraction: float
 ) -> list[str]:
+    from raps.sweep.claims import SPLIT_MARK
     from raps.sweep.stats import REPS
 
     results, problem = claim_results(directory, sweep, records, late_fraction)
@@ -340,7 +347,8 @@ def _claims_section(
     rows = [[r.claim, f"`{r.test}`", r.statistic, r.runs, f"**{r.holds}**"] for r in results]
     experiment, _ = _experiment(directory, sweep)
     across = experiment is not None and any("across" in c for c in experiment.claims)
-    note = CLAIMS_NOTE.format(reps=REPS) + (ACROSS_NOTE if across else "")
+    split = any(SPLIT_MARK in r.test for r in results)
+    note = CLAIMS_NOTE.format(reps=REPS) + (ACROSS_NOTE if across else "") + (SPLIT_NOTE if split else "")
     out += [
         f"At the `{sweep['scale']}` scale. " + note,
         "",

@@ -144,6 +144,16 @@ WINDOW = 3
 HELD_AT = 0.5
 #: A run "solves" its task when its late_success reaches this (the 50-task figure's definition).
 SOLVED_AT = 0.8
+#: Below this, two means of success shares are equal: 3 evaluations of 0.4, 1.0, 1.0 average to
+#: 0.7999999999999999 in floating point, which is 0.8 (solved) and must count as such.
+EQUAL_WITHIN = 1e-9
+
+
+def at_least(value: float, threshold: float) -> bool:
+    """value >= threshold, with the rounding error of a mean of shares counted as equal."""
+    return value >= threshold - EQUAL_WITHIN
+
+
 #: summary.csv's late-window columns (mean and std over the replicates), before final and best success.
 SUMMARY_LATE = ("late_success", "held", "late_return", "untrained_success")
 
@@ -181,7 +191,7 @@ def _reached(evals: list[dict], success: list[float], threshold: float) -> dict 
     trained = [(r, s) for r, s in zip(evals, success) if (_float(r.get("updates")) or 0) > 0]
     for i in range(WINDOW - 1, len(trained)):
         window = trained[i - WINDOW + 1 : i + 1]
-        if sum(s for _, s in window) / WINDOW >= threshold:
+        if at_least(sum(s for _, s in window) / WINDOW, threshold):
             return window[WINDOW // 2][0]
     return None
 
@@ -193,7 +203,7 @@ def _evaluation_metrics(record: TrialRecord, evals: list[dict], late_fraction: f
     late_rows = late_evaluations(record, evals, late_fraction)
     late = [float(r["eval_success"]) for r in late_rows]
     out["late_success"] = sum(late) / len(late)
-    out["held"] = sum(s >= HELD_AT for s in late) / len(late)
+    out["held"] = sum(at_least(s, HELD_AT) for s in late) / len(late)
     out["late_evaluations"] = float(len(late))
     untrained = [s for r, s in zip(evals, success) if not (_float(r.get("updates")) or 0) > 0]
     if untrained:
@@ -203,7 +213,7 @@ def _evaluation_metrics(record: TrialRecord, evals: list[dict], late_fraction: f
     # The 50-task figure's per-run definitions: progress = some evaluation after the first update
     # succeeded at all; solved = late success at or above SOLVED_AT.
     out["progress"] = float(out["trained_best_success"] > 0)
-    out["solved"] = float(out["late_success"] >= SOLVED_AT)
+    out["solved"] = float(at_least(out["late_success"], SOLVED_AT))
     returns = [_float(r.get("eval_return")) for r in evals]
     if returns[-1] is not None:
         out["final_return"] = returns[-1]
