@@ -146,6 +146,14 @@ class Replay:
     """Video frame edge in pixels."""
 
 
+def _refuse_existing(flag: str, path: Path | None) -> None:
+    """A file the user already has is never written over."""
+    if path is not None and Path(path).exists():
+        raise ValueError(
+            f"{flag} {str(path)!r} exists; it is never written over: remove it or give another path"
+        )
+
+
 def _check_positive(flag: str, value: int) -> None:
     if value < 1:
         raise ValueError(f"--{flag} must be a positive integer, got {value}")
@@ -330,6 +338,7 @@ def _plan(options: Plan, _args: Sequence[str]) -> int:
         workers=options.workers,
     )
     cfg.check()  # before any env is built
+    _refuse_existing("--save", options.save)  # before the search, not after it
     spec = EnvSpec(options.task, options.task_seed, options.horizon, options.robot, options.start_offset)
     result = plan(spec, cfg)
     print(describe(result))
@@ -342,6 +351,7 @@ def _replay(options: Replay, _args: Sequence[str]) -> int:
     from raps.plan import load, replay
 
     _check_positive("video-size", options.video_size)
+    _refuse_existing("--video", options.video)
     data = load(options.file)
     result = replay(data, options.video, options.video_size)
     for i, step in enumerate(result.steps):

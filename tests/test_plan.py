@@ -99,6 +99,13 @@ def test_plan_and_replay_cli(tmp_path, capsys):
     assert json.loads(path.read_text())["planner"]["method"] == "horizon"
     assert main(["replay", str(path)]) == 0
     assert "bit-identical" in capsys.readouterr().out
+    # An existing file is never written over: refused before any planning.
+    before = path.read_bytes()
+    assert main(argv) == 2
+    assert f"--save {str(path)!r} exists; it is never written over" in capsys.readouterr().err
+    assert path.read_bytes() == before
+    assert main(["replay", str(path), "--video", str(path)]) == 2
+    assert "--video" in capsys.readouterr().err and path.read_bytes() == before
 
 
 @pytest.mark.parametrize(
