@@ -10,6 +10,9 @@ seeds. Run it with `--reuse STAGE1_SWEEP` so that stage 1's trials are taken, no
         --seeds 1 2 --out experiments/metaworld-50-seeds.yaml
     raps sweep experiments/metaworld-50-seeds.yaml --reuse docs/results/metaworld-50/sweep --dry-run
 
+The claims across tasks of the report keep to the seeds every task has (stage 1's): the chosen tasks'
+extra seeds would bias a mean over tasks (`raps.sweep.claims`); they inform the claims per task.
+
 It refuses while a stage-1 task has no finished run for some arm (the choice would be premature) unless
 `--partial`, and never writes over an existing file unless `--force`."""
 
