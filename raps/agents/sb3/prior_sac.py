@@ -22,9 +22,9 @@ box [-B, B]^d, the prior's over all of R^d: the estimate is that of KL(pi || p r
 larger by -log P_p(box) >= 0 than a KL to the renormalised prior. The box is chosen to hold nearly all
 of the prior's mass (`raps.priors.spirl`: the 99.5th percentile of prior samples), so the difference
 is small. It does not depend on the policy, but it does on the state, and it enters the critic's
-target through alpha times the divergence, so it is a small state-dependent penalty there (at most
-about -log 0.995 per decision times alpha, for a box that holds 99.5% of the mass), not only a shift
-of the level alpha settles at.
+target through alpha times the divergence, so it is a state-dependent penalty there (alpha times
+-log P_p(box | s) per decision: small where the box holds nearly all of p(. | s)), not only a shift of
+the level alpha settles at.
 
 The prior reads the state part of the observation: with obs="state" the observation is the state the
 prior was trained on (the env's `obs="state"` vector).
