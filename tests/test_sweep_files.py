@@ -944,3 +944,36 @@ def test_the_report_tables_post_training_evaluations_per_cell_in_seed_order():
     assert table[2] == "| lift | 1 | 1.00 (1.00) | 1.00 (1.00) |"
     assert "20 episodes each" in " ".join(lines)
     assert _evaluations_section(sweep, [TrialRecord("f", {"task": "door", "seed": 0}, "done")]) == []
+
+
+def test_a_lock_left_by_a_killed_driver_is_stale_after_a_restart_or_a_reused_pid(tmp_path, monkeypatch):
+    import os
+
+    from raps.sweep import trial
+
+    state = tmp_path / "trial"
+    state.mkdir()
+    me = trial._lock_record(os.getpid())  # a live process: this one
+    assert me["boot_id"] and me["start_time"]
+    for stale in ({"boot_id": "another-boot"}, {"start_time": "1"}):  # restarted machine; pid reused
+        (state / trial.LOCK).write_text(json.dumps({**me, **stale}))
+        trial._wait_for_earlier_attempt(state)  # returns at once: nothing of that launch still runs
+    (state / trial.LOCK).write_text(json.dumps(me))
+    monkeypatch.setattr(trial, "LOCK_WAIT_S", 0.3)
+    with pytest.raises(trial.TrialError, match=f"pid {os.getpid()}\\) still runs"):
+        trial._wait_for_earlier_attempt(state)
+    (failure,) = json.loads((state / trial.FAILURES).read_text())  # and the report will say why
+    assert "still runs" in failure["error"]
+
+
+def test_an_unexpected_error_of_a_trial_is_recorded_in_its_failures(tmp_path, monkeypatch):
+    from raps.sweep import trial
+
+    def broken(run):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(trial, "prepare_run_dir", broken)
+    with pytest.raises(OSError, match="disk full"):
+        trial.run_trial({"id": "t1"}, str(tmp_path))
+    (failure,) = json.loads((tmp_path / "trials" / "t1" / trial.FAILURES).read_text())
+    assert failure["error"] == "OSError: disk full"

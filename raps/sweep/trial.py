@@ -130,16 +130,52 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _boot_id() -> str | None:
+    """This boot of the machine (Linux), so that a lock left by a killed driver is known to be stale
+    after a restart, whatever process has its pid now."""
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+    except OSError:
+        return None
+
+
+def _start_time(pid: int) -> str | None:
+    """The process's start time in clock ticks since boot (Linux), which tells a reused pid apart."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]  # field 22; the name in parentheses may hold spaces
+
+
+def _lock_record(pid: int) -> dict:
+    return {"host": socket.gethostname(), "pid": pid, "boot_id": _boot_id(), "start_time": _start_time(pid)}
+
+
+def _holder_alive(lock: dict) -> bool:
+    """Whether the process a lock names still runs: the same boot, the same pid, started at the same
+    time (a lock written before these were recorded: the pid alone)."""
+    pid = int(lock["pid"])
+    if lock.get("boot_id") and _boot_id() and lock["boot_id"] != _boot_id():
+        return False
+    if not _alive(pid):
+        return False
+    return not (lock.get("start_time") and _start_time(pid) and lock["start_time"] != _start_time(pid))
+
+
 def _wait_for_earlier_attempt(state: Path) -> None:
     lock = read_json(state / LOCK)
     if not lock or lock.get("host") != socket.gethostname():
         return
+    if not _holder_alive(lock):
+        return  # gone, or a stale lock of a killed driver (after a restart its pid may be another's)
     deadline = time.monotonic() + LOCK_WAIT_S
-    while _alive(int(lock["pid"])) and time.monotonic() < deadline:
+    while _holder_alive(lock) and time.monotonic() < deadline:
         time.sleep(0.2)
-    if _alive(int(lock["pid"])):
-        raise TrialError(
-            f"{state}: an earlier raps train of this trial (pid {lock['pid']}) still runs; stop it first"
+    if _holder_alive(lock):
+        raise _fail(
+            state,
+            f"{state}: an earlier raps train of this trial (pid {lock['pid']}) still runs; stop it first",
         )
 
 
@@ -371,7 +407,20 @@ def _follow(
 
 def run_trial(spec: dict, sweep_dir: str, report=None, poll_seconds: float = 1.0) -> dict:
     """Run (or continue, or skip if done) one trial; `report(metrics)` gets each new metrics row.
-    Returns the done marker's contents; raises TrialError when raps train or an evaluation fails."""
+    Returns the done marker's contents; raises TrialError when raps train or an evaluation fails. Any
+    other error is recorded in the trial's failures.json too, so the report says why it stopped."""
+    try:
+        return _run_trial(spec, sweep_dir, report, poll_seconds)
+    except (TrialError, KeyboardInterrupt, SystemExit):
+        raise  # recorded where raised; a stop is not a failure
+    except Exception as err:
+        state = Path(sweep_dir) / "trials" / spec["id"]
+        if state.is_dir():
+            _fail(state, f"{type(err).__name__}: {err}")
+        raise
+
+
+def _run_trial(spec: dict, sweep_dir: str, report, poll_seconds: float) -> dict:
     run, state = Path(sweep_dir) / "runs" / spec["id"], Path(sweep_dir) / "trials" / spec["id"]
     done = read_json(state / DONE)
     if done is not None:
@@ -387,7 +436,7 @@ def run_trial(spec: dict, sweep_dir: str, report=None, poll_seconds: float = 1.0
     _record_launch(state, spec, run, resume_from)
     with open(state / LOG, "a") as log_file:
         proc = _start(spec, run, resume_from is not None, log_file)
-        write_json(state / LOCK, {"host": socket.gethostname(), "pid": proc.pid})
+        write_json(state / LOCK, _lock_record(proc.pid))
         try:
             _follow(
                 proc,
