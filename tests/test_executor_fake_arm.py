@@ -136,6 +136,30 @@ def test_stop_tolerance_stops_early_within_tolerance(tol):
     assert out.low_level_steps < 100 and out.final_pos_error < tol
 
 
+def test_the_stop_check_keeps_firing_when_probes_cut_the_steps_off_its_grid():
+    # Probes every 7 steps cut the phase at 7, 12, 14, ...: the early-stop test must still run every 5.
+    arm, s = FakeArm(), specs()
+    out = execute(
+        arm, s["push"], np.array([0.1]), success_probe=lambda: False, probe_every=7, stop_tolerance=0.01
+    )
+    reference = execute(
+        FakeArm(), s["push"], np.array([0.1]), success_probe=lambda: False, stop_tolerance=0.01
+    )
+    assert out.low_level_steps == reference.low_level_steps < 100 and out.final_pos_error < 0.01
+
+
+def test_a_6dof_dummy_move_stops_only_once_position_and_angle_are_reached():
+    # The fake arm turns at once but moves with a lag: reaching the angle alone must not stop the move.
+    six = {x.name: x for x in build_specs(PRIMITIVE_NAMES, STEPS, 0.3, dummy="6dof")}
+    args = np.array([0.1, 0.0, 0.0, 0.3, 0.0, 0.0])
+    arm = FakeArm()
+    out = execute(arm, six["move_delta_ee_pose"], args, success_probe=lambda: False, stop_tolerance=0.01)
+    assert 5 < out.low_level_steps < 100
+    assert 0.0 < out.final_pos_error < 0.01 and arm.pos[0] > 0.09  # the error is reported, not 0
+    full = execute(FakeArm(), six["move_delta_ee_pose"], args, success_probe=lambda: False)
+    assert full.low_level_steps == 100 and 0.0 < full.final_pos_error < out.final_pos_error
+
+
 class FakeMultiTask(Task):
     """A multi-task suite with a fake arm: subtask k completes once the hand's x passes 0.05 * (k + 1)."""
 

@@ -72,14 +72,17 @@ def execute(
         last_opening = arm.gripper()
         # Step in chunks up to the next event (probe, early-stop check, frame), so the arm can run
         # its inner loop without returning to Python bookkeeping every step.
-        stride = STOP_CHECK_EVERY if stop_tolerance is not None else budget
-        if on_step is not None:
-            stride = 1
-        i = 0
+        stride = 1 if on_step is not None else budget
+        # A twist swings the fingertips about the hand, so only a phase that translates has a position
+        # target (the 6-DOF dummy's phase has both).
+        translates = bool(np.any(np.asarray(phase.delta_pos) != 0)) or quat is None
+        i, next_check = 0, STOP_CHECK_EVERY
         while i < budget:
             chunk = min(stride, budget - i)
             if not success:
                 chunk = min(chunk, probe_every - executed % probe_every)
+            if stop_tolerance is not None:
+                chunk = min(chunk, next_check - i)  # chunks end at every check, whatever cuts them
             arm.step(chunk)
             i += chunk
             executed += chunk
@@ -87,22 +90,24 @@ def execute(
                 on_step(executed)
             if not success and executed % probe_every == 0:
                 success = success_probe()
-            if stop_tolerance is not None and i % STOP_CHECK_EVERY == 0:
+            if stop_tolerance is not None and i == next_check:
+                next_check += STOP_CHECK_EVERY
                 if phase.gripper_only:
                     opening = arm.gripper()
                     if i >= 2 * STOP_CHECK_EVERY and abs(opening - last_opening) < stop_tolerance:
                         break
                     last_opening = opening
-                elif _pose_reached(arm, goal, quat, stop_tolerance):
+                elif _pose_reached(arm, goal if translates else None, quat, stop_tolerance):
                     break
-        # A twist swings the fingertips about the hand, so only translations have a position target.
-        pos_err = float(np.linalg.norm(arm.ee_pos() - goal)) if quat is None else 0.0
+        pos_err = float(np.linalg.norm(arm.ee_pos() - goal)) if translates else 0.0
     if not success:
         success = success_probe()
     return Outcome(executed, bool(success), pos_err)
 
 
-def _pose_reached(arm: Arm, goal: np.ndarray, quat: np.ndarray | None, tol: float) -> bool:
-    if quat is not None:
-        return quat_angle(arm.ee_quat(), quat) < ANGLE_TOL_PER_METRE * tol
-    return float(np.linalg.norm(arm.ee_pos() - goal)) < tol
+def _pose_reached(arm: Arm, goal: np.ndarray | None, quat: np.ndarray | None, tol: float) -> bool:
+    """Within `tol` of the position target (if any) and within the matching angle of the orientation
+    target (if any)."""
+    if quat is not None and not quat_angle(arm.ee_quat(), quat) < ANGLE_TOL_PER_METRE * tol:
+        return False
+    return goal is None or float(np.linalg.norm(arm.ee_pos() - goal)) < tol
