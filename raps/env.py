@@ -203,13 +203,14 @@ class RapsEnv(gym.Env):
             return self._step_low_level(action)
         name, args = self.codec.decode(action)
         index = self.codec.index(name)
-        on_step = None
+        on_step, last_frame_at = None, [-1]
         if self.render_mode == "rgb_array_list":
             every = self.record_every
 
             def on_step(k: int) -> None:
                 if k % every == 0:
                     self._record()
+                    last_frame_at[0] = k
 
         outcome = execute(
             self.arm,
@@ -223,7 +224,7 @@ class RapsEnv(gym.Env):
         info = self._step_info(
             name, index, outcome.low_level_steps, outcome.success, args, outcome.final_pos_error
         )
-        return self._finish(outcome.success, info)
+        return self._finish(outcome.success, info, frame_taken=last_frame_at[0] == outcome.low_level_steps)
 
     def _step_low_level(self, action):
         space = self.action_space
@@ -237,8 +238,6 @@ class RapsEnv(gym.Env):
             raise ValueError("action contains NaN or inf")
         applied = np.clip(a, space.low, space.high)
         success = bool(self._low_level.step(applied))
-        if self.render_mode == "rgb_array_list" and (self._t + 1) % self.record_every == 0:
-            self._record()
         info = self._step_info(
             self.control, -1, self._low_level.low_level_steps, success, applied.ravel(), pos_error=0.0
         )
@@ -258,7 +257,10 @@ class RapsEnv(gym.Env):
             "pos_error": float(pos_error),
         }
 
-    def _finish(self, success: bool, info: dict):
+    def _finish(self, success: bool, info: dict, frame_taken: bool = False):
+        """Reward, termination and the step's frame. Frames (rgb_array_list): a primitive's every
+        `record_every`-th low-level step and its end (`frame_taken`: that end was just recorded); under
+        a low-level control every `record_every`-th step and the episode's last."""
         self._t += 1
         subtasks = self.task.subtasks
         if subtasks:
@@ -287,7 +289,11 @@ class RapsEnv(gym.Env):
         info["sim_unstable"] = bool(unstable)
         truncated = truncated or unstable
         if self.render_mode == "rgb_array_list":
-            self._record()
+            if self._low_level is None:
+                if not frame_taken:
+                    self._record()
+            elif self._t % self.record_every == 0 or terminated or truncated:
+                self._record()
         return self._observe(), reward, terminated, bool(truncated and not terminated), info
 
     def _probe(self) -> bool:

@@ -152,8 +152,28 @@ def test_low_level_frames_recorded():
     env.render()
     env.step(env.unwrapped.encode_action("push", 0.1))
     frames = env.render()
-    assert len(frames) == 300 // 50 + 1 and frames[0].shape == (48, 48, 3)
-    assert not np.array_equal(frames[0], frames[-1])
+    assert len(frames) == 300 // 50 and frames[0].shape == (48, 48, 3)  # the 300th step's frame once
+    assert not any(np.array_equal(a, b) for a, b in zip(frames, frames[1:]))
+    env.step(env.unwrapped.encode_action("lift", 0.1))  # 300 steps too
+    assert len(env.render()) == 300 // 50
+    # A low-level control: one frame every record_every steps and the episode's last, never twice.
+    raw = raps.make(
+        TASK, control="raw", obs="state", render_mode="rgb_array_list", render_size=32, record_every=3
+    )
+    raw.reset(seed=0)
+    assert len(raw.render()) == 1  # the reset's
+    action = np.array([0.5, 0.0, 0.0, 0.0], np.float32)
+    for _ in range(7):
+        raw.step(action)
+    assert len(raw.render()) == 2  # after steps 3 and 6
+    every = raps.make(
+        TASK, control="raw", obs="state", render_mode="rgb_array_list", render_size=32, record_every=1
+    )
+    every.reset(seed=0)
+    for _ in range(5):
+        every.step(action)
+    moved = every.render()
+    assert len(moved) == 1 + 5 and not any(np.array_equal(a, b) for a, b in zip(moved, moved[1:]))
     single = raps.make(TASK, obs="state", render_mode="rgb_array", render_size=32)
     assert single.render().shape == (32, 32, 3)
 
