@@ -204,6 +204,10 @@ def test_variants_are_named_sets_of_fields_on_the_variant_axis():
             r"unknown metric",
         ),
         ({"claims": [{"claim": "x", "left": {}, "op": "=>", "right": 0}]}, r"op '=>' is not allowed"),
+        # Post-training evaluations are checked before anything trains, not after each trial.
+        ({"evaluations": [{"name": "a", "task": "metaworld-nope"}]}, r"evaluation 'a': .*metaworld-nope"),
+        ({"evaluations": [{"name": "a", "robot": "IIWA"}]}, r"evaluation 'a': robot= applies to robosuite"),
+        ({"replicates": "seed"}, r"replicates must be a list of grid axes, e.g. \[seed\], got 'seed'"),
     ],
 )
 def test_bad_experiments_are_rejected_naming_what_is_allowed(changes, match):

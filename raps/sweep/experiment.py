@@ -179,7 +179,10 @@ def parse(data: dict, scale: str, source: str = "", where: str = "experiment") -
     max_failures = merged.get("max_failures", 1)
     if not isinstance(max_failures, int) or isinstance(max_failures, bool) or max_failures < 0:
         raise ValueError(f"{where}: max_failures must be an integer >= 0, got {max_failures!r}")
-    replicates = tuple(merged.get("replicates", ["seed"] if "seed" in grid else []))
+    replicates = merged.get("replicates", ["seed"] if "seed" in grid else [])
+    if not isinstance(replicates, list) or not all(isinstance(a, str) for a in replicates):
+        raise ValueError(f"{where}: replicates must be a list of grid axes, e.g. [seed], got {replicates!r}")
+    replicates = tuple(replicates)
     for axis in replicates:
         if axis not in grid:
             raise ValueError(f"{where}: replicate axis {axis!r} is not a grid axis; axes: {list(grid)}")
@@ -379,6 +382,18 @@ def _evaluations(items, where: str) -> tuple[Evaluation, ...]:
     return tuple(out)
 
 
+def _check_evaluation(evaluation: Evaluation, cfg) -> None:
+    """The task and arm a post-training evaluation runs on exist (the trained run's where it names none)."""
+    from raps import suites
+
+    task = evaluation.task or cfg.task
+    try:
+        suites.info(task)
+        suites.check_robot(task, evaluation.robot or getattr(cfg, "robot", None))
+    except ValueError as err:
+        raise ValueError(f"evaluation {evaluation.name!r}: {err}") from None
+
+
 def _label(axis: str, value) -> str:
     if axis == "seed":
         return f"s{value}"
@@ -421,6 +436,8 @@ def _expand(exp: Experiment) -> list[Trial]:
         cfg = fields.build_config(overrides)
         try:
             validate(cfg)
+            for e in exp.evaluations:  # checked now, not after the trial's training
+                _check_evaluation(e, cfg)
         except ValueError as e:
             raise ValueError(f"trial {tid}: {e}") from None
         argv = fields.to_argv(overrides)
