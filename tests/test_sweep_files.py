@@ -981,3 +981,15 @@ def test_an_unexpected_error_of_a_trial_is_recorded_in_its_failures(tmp_path, mo
         trial.run_trial({"id": "t1"}, str(tmp_path))
     (failure,) = json.loads((tmp_path / "trials" / "t1" / trial.FAILURES).read_text())
     assert failure["error"] == "OSError: disk full"
+
+
+def test_a_resume_with_other_resources_or_retries_says_so_and_does_not_restore_the_old_ones(tmp_path):
+    from raps.sweep.runner import _settings_changed
+
+    exp = parse(_data(), "cpu")
+    saved = {"resources": {"cpus": exp.cpus, "gpus": exp.gpus}, "max_failures": exp.max_failures}
+    (tmp_path / "sweep.json").write_text(json.dumps(saved))
+    assert _settings_changed(tmp_path, exp) == []
+    more = parse(_data(resources={"cpus": 2}, max_failures=3), "cpu")
+    changed = _settings_changed(tmp_path, more)
+    assert len(changed) == 2 and "max_failures 1 -> 3" in changed[1] and "'cpus': 2.0" in changed[0]

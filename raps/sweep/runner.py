@@ -288,7 +288,21 @@ def _dirname(trial) -> str:
     return trial.config["trial"]
 
 
-def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOptions) -> None:
+def _settings_changed(directory: Path, exp: Experiment) -> list[str]:
+    """What of the trials' resources and retry limit differs from the sweep's saved record (a resume of
+    a file whose `resources` or `max_failures` changed): Tune's restore would keep the old ones."""
+    saved = trial_files.read_json(directory / "sweep.json", {}) or {}
+    changed = []
+    if "resources" in saved and saved["resources"] != {"cpus": exp.cpus, "gpus": exp.gpus}:
+        changed.append(f"resources {saved['resources']} -> {{'cpus': {exp.cpus}, 'gpus': {exp.gpus}}}")
+    if "max_failures" in saved and saved["max_failures"] != exp.max_failures:
+        changed.append(f"max_failures {saved['max_failures']} -> {exp.max_failures}")
+    return changed
+
+
+def _fit(
+    directory: Path, exp: Experiment, trials: list[Trial], options: SweepOptions, changed: list[str] = ()
+) -> None:
     from ray import tune
 
     specs = {t.id: _trial_spec(t, directory / "runs") for t in trials}
@@ -305,7 +319,8 @@ def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOp
     # Tune's restore keeps the limit its state was saved with, so a resume given --max-concurrent starts
     # Tune's side over at the new limit instead: the trials' own records carry the sweep (done ones skip
     # themselves, interrupted ones continue from their checkpoints), and the old state is kept aside.
-    restore = options.resume and options.max_concurrent is None
+    # So does a resume whose resources or max_failures changed (`changed`): a restore keeps the old.
+    restore = options.resume and options.max_concurrent is None and not changed
     if restore and tune.Tuner.can_restore(str(tune_path)):
         tuner = tune.Tuner.restore(str(tune_path), trainable, resume_unfinished=True, resume_errored=True)
     else:
@@ -314,7 +329,9 @@ def _fit(directory: Path, exp: Experiment, trials: list[Trial], options: SweepOp
             while aside.exists():  # two resumes within a second: never move onto a kept state
                 aside = aside.with_name(aside.name + "-")
             shutil.move(str(tune_path), str(aside))
-            if options.resume:
+            if options.resume and changed:
+                print(f"Tune's saved state moved to {aside.name}; the trials run with {', '.join(changed)}")
+            elif options.resume:
                 print(
                     f"Tune's saved state moved to {aside.name}; trials run at most "
                     f"{options.max_concurrent} at a time"
@@ -462,6 +479,7 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
     for source in options.reuse:
         if not (Path(source) / "sweep.json").is_file():
             raise SweepError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
+    changed = _settings_changed(directory, exp) if options.resume else []
     cluster = connect(options)
     stopper = _SigtermStop(directory)
     created = not directory.exists()
@@ -485,7 +503,7 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
         (directory / trial_files.STOP).unlink(missing_ok=True)  # a resumed sweep's trials run again
         try:
             with stopper:
-                _fit(directory, exp, trials, options)
+                _fit(directory, exp, trials, options, changed)
         except KeyboardInterrupt:  # the stop's SIGINT (where Tune left Ctrl+C to Python), a second SIGTERM
             if not stopper.requested:
                 raise
