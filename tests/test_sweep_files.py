@@ -706,6 +706,38 @@ def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_swe
     assert reuse_finished(directory, exp.trials(), [source]) == {}  # done now: nothing more to take
 
 
+def test_reuse_takes_a_run_only_if_its_recorded_config_is_the_trial_s(tmp_path):
+    """A run's argv read with today's defaults may mean another config than the one it ran (a default
+    changed since): its config.json, as raps train wrote it, must agree too."""
+    import dataclasses
+
+    from raps.sweep import fields
+    from raps.sweep.archive import reusable_trials
+
+    source = tmp_path / "single"
+    _fake_sweep(source, with_usage=False)
+    exp = parse(
+        _data(
+            base={"algo": "sac", "obs": "state", "total_steps": 20, "sac.batch_size": 16, "max_minutes": 1.0}
+        ),
+        "cpu",
+    )
+    for t in exp.trials():  # as raps train records them (run_dir, resume and progress say how it ran)
+        config = dataclasses.asdict(fields.build_config(t.overrides))
+        config.update(run_dir=f"runs/{t.id}", resume=True, progress=False)
+        (source / "runs" / t.id / "config.json").write_text(
+            json.dumps({"config": config}, default=fields.plain)
+        )
+    assert len(reusable_trials(exp.trials(), [source])) == len(exp.trials())
+    changed = exp.trials()[0]
+    record = json.loads((source / "runs" / changed.id / "config.json").read_text())
+    record["config"]["sac"]["gamma"] = 0.9  # it ran with another default than today's
+    record["config"].pop("eval_count", None)  # a field added since: passes
+    (source / "runs" / changed.id / "config.json").write_text(json.dumps(record))
+    found = reusable_trials(exp.trials(), [source])
+    assert changed.id not in found and len(found) == len(exp.trials()) - 1
+
+
 def test_dry_run_leaves_reused_and_done_trials_out_of_its_estimate(tmp_path, capsys):
     import yaml
 

@@ -141,7 +141,8 @@ def archive_sweep(directory: Path, out: Path) -> Path:
 
 
 def _source_configs(source: Path) -> dict[str, tuple]:
-    """Finished trials of a sweep directory or archive: trial id -> (train config, evaluations)."""
+    """Finished trials of a sweep directory or archive: trial id -> (train config, evaluations, the
+    run's own config.json as raps train wrote it, or {})."""
     from raps.sweep import fields
 
     sweep = trial_files.read_json(source / "sweep.json")
@@ -150,8 +151,51 @@ def _source_configs(source: Path) -> dict[str, tuple]:
     out = {}
     for tid in _done_trials(source, sweep):
         spec = sweep["trials"][tid]
-        out[tid] = (fields.parse_argv(spec["argv"]), spec.get("evaluations", []))
+        saved = trial_files.read_json(source / "runs" / tid / "config.json", {}) or {}
+        out[tid] = (fields.parse_argv(spec["argv"]), spec.get("evaluations", []), saved)
     return out
+
+
+#: A run's config fields that say where and how it ran, not what it trained.
+_RUN_FIELDS = ("run_dir", "resume", "progress")
+
+
+def _ran_as(saved: dict, config) -> bool:
+    """Whether the run's recorded config (config.json) is `config`: its argv read today could mean
+    something else after a default changed. Fields the run did not record (added since) pass; a prior
+    must be the same weights (its directory may have been trained again under the same path)."""
+    import dataclasses
+
+    from raps.sweep import fields
+
+    if not saved:
+        return True  # no config.json (an old archive): the argv is all there is
+    want = json.loads(json.dumps(dataclasses.asdict(config), default=fields.plain))
+    have = saved.get("config", {})
+    if not _agrees(have, {k: v for k, v in want.items() if k not in _RUN_FIELDS}):
+        return False
+    prior, recorded = getattr(config, "prior", None), (saved.get("prior") or {}).get("weights_sha256")
+    if prior and recorded:
+        from raps.priors.base import read_info
+
+        try:
+            now = read_info(prior, finished=False).record.get("weights_sha256")
+        except ValueError:
+            return False
+        return now is None or now == recorded
+    return True
+
+
+def _agrees(have: dict, want: dict) -> bool:
+    for key, value in want.items():
+        if key not in have:
+            continue
+        if isinstance(value, dict) and isinstance(have[key], dict):
+            if not _agrees(have[key], value):
+                return False
+        elif have[key] != value:
+            return False
+    return True
 
 
 def reusable_trials(
@@ -172,7 +216,14 @@ def reusable_trials(
         for trial in list(pending):
             config = fields.build_config(trial.overrides)
             wanted = [dataclasses.asdict(e) for e in trial.evaluations]
-            match = next((t for t, (c, e) in finished.items() if c == config and e == wanted), None)
+            match = next(
+                (
+                    t
+                    for t, (c, e, saved) in finished.items()
+                    if c == config and e == wanted and _ran_as(saved, config)
+                ),
+                None,
+            )
             if match is not None:
                 found[trial.id] = (source, match)
                 pending.remove(trial)
