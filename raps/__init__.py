@@ -12,11 +12,12 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from raps.env import RapsEnv  # noqa: E402
+from raps.env import RapsEnv, check_env_options  # noqa: E402
 from raps.suites import (  # noqa: E402
     available_suites,
     check_control,
     check_controller,
+    check_reward,
     check_robot,
     make_task,
     suite_tasks,
@@ -87,8 +88,8 @@ def make(
     Other keyword arguments go to `RapsEnv`: reward, primitive_set, dummy ("3dof" | "6dof" | None),
     stop_tolerance, terminate_on_success, success_check_every, render_mode, render_size, record_every.
     """
-    if not isinstance(seed, (int,)) or isinstance(seed, bool):
-        raise ValueError(f"seed must be an int, got {seed!r}")
+    if not isinstance(seed, (int,)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     unknown = sorted(set(kwargs) - _ENV_OPTIONS - _TASK_OPTIONS)
     if unknown:
         raise ValueError(
@@ -100,16 +101,24 @@ def make(
     check_robot(task, robot)
     check_controller(task, kwargs.get("controller"))
     _check_prior(task, control, kwargs.get("prior"))
-    task_kwargs = {} if robot is None else {"robot": robot}
-    task_kwargs.update({k: kwargs[k] for k in _TASK_OPTIONS if kwargs.get(k) is not None})
-    env = RapsEnv(
-        make_task(task, seed=seed, **task_kwargs),
-        control=control,
+    check_reward(task, kwargs.get("reward", "sparse"))
+    env_kwargs = {k: v for k, v in kwargs.items() if k not in _TASK_OPTIONS}
+    static = {"obs", "render_mode", "stop_tolerance", "success_check_every", "render_size", "record_every"}
+    static |= {"primitive_set", "dummy"}
+    check_env_options(
         obs=obs,
         image_size=image_size,
         horizon=horizon,
-        **{k: v for k, v in kwargs.items() if k not in _TASK_OPTIONS},
+        **{k: v for k, v in env_kwargs.items() if k in static},
     )
+    task_kwargs = {} if robot is None else {"robot": robot}
+    task_kwargs.update({k: kwargs[k] for k in _TASK_OPTIONS if kwargs.get(k) is not None})
+    built = make_task(task, seed=seed, **task_kwargs)
+    try:
+        env = RapsEnv(built, control=control, obs=obs, image_size=image_size, horizon=horizon, **env_kwargs)
+    except BaseException:
+        built.close()  # a refused option leaves no simulation (nor its renderer) behind
+        raise
     env.spec = _spec(
         task,
         control=control,

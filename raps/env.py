@@ -67,11 +67,17 @@ class RapsEnv(gym.Env):
     ):
         _check_options(task, control, obs, reward, render_mode, horizon, stop_tolerance)
         _check_prior_given(control, prior)
-        _check_positive(
+        check_env_options(
+            obs=obs,
+            render_mode=render_mode,
+            horizon=horizon,
+            stop_tolerance=stop_tolerance,
             image_size=image_size,
             success_check_every=success_check_every,
             render_size=render_size,
             record_every=record_every,
+            primitive_set=primitive_set,
+            dummy=dummy,
         )
         self.task = task
         self.arm = task.arm
@@ -345,15 +351,50 @@ def _check_options(task: Task, control, obs, reward, render_mode, horizon, stop_
     _check_choice("control", control, CONTROLS)
     if control not in task.controls:
         raise ValueError(f"control={control!r} is not offered by this task; it offers {list(task.controls)}")
-    _check_choice("obs", obs, OBS_MODES)
-    _check_choice("render_mode", render_mode, (None, *RapsEnv.metadata["render_modes"]))
     _check_choice("reward", reward, REWARDS)
     if reward not in task.rewards:
         raise ValueError(f"reward={reward!r} is not offered by this task; it offers {list(task.rewards)}")
-    if horizon is not None and (not isinstance(horizon, (int, np.integer)) or horizon < 1):
+
+
+def check_env_options(
+    *,
+    obs="pixels",
+    render_mode=None,
+    horizon=None,
+    stop_tolerance=None,
+    image_size=64,
+    success_check_every=50,
+    render_size=256,
+    record_every=10,
+    primitive_set=None,
+    dummy="3dof",
+) -> None:
+    """The options of `RapsEnv` that need no task, checked (raps.make: before the simulation is built)."""
+    _check_choice("obs", obs, OBS_MODES)
+    _check_choice("render_mode", render_mode, (None, *RapsEnv.metadata["render_modes"]))
+    _check_choice("dummy", dummy, ("3dof", "6dof", None))
+    if horizon is not None and (
+        not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 1
+    ):
         raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
-    if stop_tolerance is not None and not (np.isfinite(stop_tolerance) and stop_tolerance > 0):
+    if stop_tolerance is not None and not (
+        isinstance(stop_tolerance, (int, float, np.floating))
+        and np.isfinite(stop_tolerance)
+        and stop_tolerance > 0
+    ):
         raise ValueError(f"stop_tolerance must be None or a positive float, got {stop_tolerance!r}")
+    if primitive_set is not None and (
+        isinstance(primitive_set, (str, bytes)) or not all(isinstance(n, str) for n in primitive_set)
+    ):
+        raise ValueError(
+            f"primitive_set must be a list of primitive names, e.g. ['grasp', 'lift'], got {primitive_set!r}"
+        )
+    _check_positive(
+        image_size=image_size,
+        success_check_every=success_check_every,
+        render_size=render_size,
+        record_every=record_every,
+    )
 
 
 def _check_prior_given(control: str, prior) -> None:

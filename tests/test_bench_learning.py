@@ -14,7 +14,7 @@ pytestmark = pytest.mark.xdist_group("ray")
     "tasks,reward,extra,match",
     [
         (("metaworld-nope",), "sparse", (), "unknown task"),
-        ((TASK, "kitchen-microwave"), "dense", (), "does not offer it"),
+        ((TASK, "kitchen-microwave"), "dense", (), "is not offered by kitchen-microwave"),
         (("metaworld-sweep-into", TASK), "sparse", ("--sac.her",), "drawer-close has none"),
         ((TASK,), "sparse", ("--sac.no-such-flag", "1"), "bad training arguments"),
         ((TASK,), "sparse", ("--sac.primitive-explore", "0.3"), "over primitives"),

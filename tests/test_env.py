@@ -291,3 +291,31 @@ def test_reward_option_errors():
     # Distance shaping only where success is an object-goal distance.
     with pytest.raises(ValueError, match="reward='progress' is not offered.*'dense'"):
         raps.make("metaworld-drawer-close", obs="state", reward="progress")
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ({"primitive_set": "grasp"}, r"primitive_set must be a list of primitive names.*got 'grasp'"),
+        ({"dummy": "9dof"}, r"dummy='9dof' is not allowed"),
+        ({"obs": "rgb"}, r"obs='rgb' is not allowed"),
+        ({"seed": -1}, r"seed must be a non-negative int, got -1"),
+        ({"reward": "dense", "control": "raw"}, None),  # allowed: builds
+        ({"record_every": 0}, r"record_every must be a positive integer"),
+        ({"horizon": True}, r"horizon must be a positive integer or None"),
+        ({"render_mode": "human"}, r"render_mode='human' is not allowed"),
+    ],
+)
+def test_make_refuses_bad_options_before_building_anything(option, message, monkeypatch):
+    import raps as package
+
+    built = []
+    real = package.make_task
+    monkeypatch.setattr(package, "make_task", lambda *a, **k: built.append(a) or real(*a, **k))
+    if message is None:
+        package.make(TASK, **{"obs": "state", **option}).close()
+        assert built
+        return
+    with pytest.raises(ValueError, match=message):
+        package.make(TASK, **{"obs": "state", **option})
+    assert not built  # refused from the arguments alone: no simulation was built

@@ -67,7 +67,9 @@ def test_dense_reward_needs_a_shaped_reward(tmp_path, capsys):
     run = tmp_path / "run"
     argv = ["train", "--task", "kitchen-microwave", "--reward", "dense", "--run-dir", str(run)]
     assert main(argv) == 2
-    assert "kitchen-microwave does not offer it; it offers ['sparse']" in capsys.readouterr().err
+    assert (
+        "reward='dense' is not offered by kitchen-microwave; it offers ['sparse']" in capsys.readouterr().err
+    )
     assert not run.exists()
 
 

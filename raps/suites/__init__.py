@@ -142,7 +142,7 @@ def check_reward(task_id: str, reward: str) -> None:
         raise ValueError(f"reward={reward!r} is not allowed; choose one of {list(REWARDS)}")
     offered = task_rewards(task_id)
     if reward not in offered:
-        raise ValueError(f"reward={reward!r}: {task_id} does not offer it; it offers {list(offered)}")
+        raise ValueError(f"reward={reward!r} is not offered by {task_id}; it offers {list(offered)}")
 
 
 def make_task(task_id: str, seed: int = 0, **task_kwargs) -> Task:
