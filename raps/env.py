@@ -115,7 +115,9 @@ class RapsEnv(gym.Env):
                 after = self._probe if task.subtasks else None
                 self._low_level = task.use_prior_control(self.prior, after_period=after)
             else:
-                self._low_level = task.use_low_level_control(self.control)
+                # DMP's 200-step decisions probe the subtasks of a multi-task env as primitives do.
+                probe = self._probe if task.subtasks else None
+                self._low_level = task.use_low_level_control(self.control, probe=probe)
             self.arm = task.arm  # a control may rebuild it (VICES on an OSC arm)
             self.action_space = self._low_level.action_space
             self.horizon = int(horizon or self._low_level.horizon)

@@ -197,3 +197,18 @@ def test_kitchen_microwave_scripted_20_seeds():
         env.reset(options=start_options(seed))
         wins += run_skill_solution(env, "kitchen-microwave")[0]
     assert wins >= 18, wins
+
+
+def test_a_multi_task_env_counts_a_subtask_complete_at_a_probe_inside_a_dmp_decision():
+    pytest.importorskip("gymnasium_robotics")
+    env = raps.make("kitchen-multitask-1", control="dmp", obs="state")
+    env.reset(seed=0)
+    task, probes = env.unwrapped.task, []
+
+    def completed():  # the microwave is open at the decision's second probe only, undone by its end
+        probes.append(1)
+        return frozenset({"microwave"}) if len(probes) == 2 else frozenset()
+
+    task.completed = completed
+    _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert len(probes) > 2 and reward == 1.0 and info["completed_tasks"] == ["microwave"]

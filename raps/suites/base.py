@@ -279,12 +279,14 @@ class Task:
         once, by `use_low_level_control("vices")`; it may rebuild the arm)."""
         raise NotImplementedError
 
-    def use_low_level_control(self, control: str) -> LowLevelControl:
+    def use_low_level_control(self, control: str, probe: Callable[[], bool] | None = None) -> LowLevelControl:
         """Prepare the simulation for low-level `control` (one of `controls` but "primitives") and return
         its interface. `RapsEnv` calls this once, before the first reset; tasks whose native modes need a
-        different simulation setup (Kitchen's joint velocity drops the mocap weld) override it."""
+        different simulation setup (Kitchen's joint velocity drops the mocap weld) override it. `probe`:
+        what a control whose decision spans many low-level steps (DMP) calls at its probes instead of
+        `success` (a multi-task env's, which records the subtasks complete at that step)."""
         if control in SKILL_CONTROLS and control in self.controls:
-            self.skill = skill = self._skill_control(control)
+            self.skill = skill = self._skill_control(control, probe)
             return LowLevelControl(
                 skill.action_space, skill.step, skill.low_level_steps, skill.horizon, skill.reset
             )
@@ -316,12 +318,12 @@ class Task:
             control.action_space, control.step, control.low_level_steps, control.horizon, control.reset
         )
 
-    def _skill_control(self, control: str):
+    def _skill_control(self, control: str, probe: Callable[[], bool] | None = None):
         timing = {"raw_period": self.raw_low_level_steps, "raw_horizon": self.defaults.raw_horizon}
         if control == "dmp":
             d = self.defaults
             move = {"move_range": d.move_range, "move_steps": d.low_level_steps["move_delta_ee_pose"]}
-            return dmp_control(self.arm, success=self.success, **move, **timing)
+            return dmp_control(self.arm, success=probe or self.success, **move, **timing)
         driver = self.vices_driver()  # before reading `arm`: robosuite rebuilds it
         return vices_control(
             self.arm,

@@ -277,9 +277,9 @@ class KitchenTask(Task):
         self._hand = self.model.body("panda0_link7").id
         self._native_actuation = False
 
-    def use_low_level_control(self, control: str) -> LowLevelControl:
+    def use_low_level_control(self, control: str, probe=None) -> LowLevelControl:
         if control != "joint_velocity":
-            return super().use_low_level_control(control)
+            return super().use_low_level_control(control, probe)
         restore_native_actuation(self.model)
         self._native_actuation = True
         self.data.eq_active[self.model.equality(WELD).id] = 0
