@@ -208,6 +208,7 @@ def test_variants_are_named_sets_of_fields_on_the_variant_axis():
         ({"evaluations": [{"name": "a", "task": "metaworld-nope"}]}, r"evaluation 'a': .*metaworld-nope"),
         ({"evaluations": [{"name": "a", "robot": "IIWA"}]}, r"evaluation 'a': robot= applies to robosuite"),
         ({"replicates": "seed"}, r"replicates must be a list of grid axes, e.g. \[seed\], got 'seed'"),
+        ({"when": {"if": {"control": "raw"}, "set": {}}}, r"when must be a list"),
     ],
 )
 def test_bad_experiments_are_rejected_naming_what_is_allowed(changes, match):
@@ -1025,3 +1026,18 @@ def test_a_resume_with_other_resources_or_retries_says_so_and_does_not_restore_t
     more = parse(_data(resources={"cpus": 2}, max_failures=3), "cpu")
     changed = _settings_changed(tmp_path, more)
     assert len(changed) == 2 and "max_failures 1 -> 3" in changed[1] and "'cpus': 2.0" in changed[0]
+
+
+def test_a_corrupt_reuse_source_is_refused_before_the_sweep_writes_anything(tmp_path, capsys):
+    import yaml
+
+    from raps.cli import main
+
+    source = tmp_path / "broken"
+    source.mkdir()
+    (source / "sweep.json").write_text("{not json")
+    path = tmp_path / "unit.yaml"
+    path.write_text(yaml.safe_dump(_data()))
+    storage = tmp_path / "storage"
+    assert main(["sweep", str(path), "--storage", str(storage), "--reuse", str(source)]) == 2
+    assert "--reuse" in capsys.readouterr().err and not (storage / "unit-cpu").exists()

@@ -130,10 +130,22 @@ def _merge(name: str, top: dict, scale: dict) -> dict:
             _mapping(value, f"{name}: scales.{key}")
             top[key] = {**_mapping(top[key], f"{name}: {key}"), **value}
         elif key in ("when", "claims", "evaluations", "extra_grids"):
-            top[key] = list(top[key] or []) + list(value or [])  # the scale's come after the file's
+            # the scale's come after the file's
+            top[key] = _listed(top[key], key, name) + _listed(value, key, f"{name}: scales")
         else:
             top[key] = value
     return top
+
+
+def _listed(value, key: str, where: str) -> list:
+    """A list-valued key's entries (one evaluation may be given as a mapping alone, as unmerged)."""
+    if value is None:
+        return []
+    if isinstance(value, dict) and key == "evaluations":
+        return [value]
+    if not isinstance(value, list):
+        raise ValueError(f"{where}: {key} must be a list, got {value!r}")
+    return value
 
 
 def _mapping(value, where: str) -> dict:

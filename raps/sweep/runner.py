@@ -479,6 +479,13 @@ def run_sweep(exp: Experiment, options: SweepOptions) -> SweepOutcome:
     for source in options.reuse:
         if not (Path(source) / "sweep.json").is_file():
             raise SweepError(f"--reuse {source}: not a sweep directory or archive (no sweep.json)")
+    if options.reuse:  # every source read now, before this sweep writes anything
+        from raps.sweep.archive import reusable_trials
+
+        try:
+            reusable_trials(trials, [Path(s) for s in options.reuse])
+        except ValueError as err:
+            raise SweepError(str(err)) from None
     changed = _settings_changed(directory, exp) if options.resume else []
     cluster = connect(options)
     stopper = _SigtermStop(directory)
