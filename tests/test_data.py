@@ -142,3 +142,22 @@ def test_pixels_option(tmp_path):
     assert episode.observations["pixels"].shape == (n, 64, 64, 3)
     assert episode.observations["pixels"].dtype == np.uint8
     assert episode.observations["state"].shape == (n, 39)
+
+
+def test_later_passes_over_a_plan_found_from_an_offset_start_begin_there_moved(monkeypatch):
+    from raps.data import dataset
+
+    plan = {"task_seed": 42, "env": {"horizon": 5}, "reset": {"options": {"start_offset": [0.01, 0.0, 0.0]}}}
+    plan["actions"] = [[0.0] * 25]
+    monkeypatch.setattr(dataset, "_plan_files", lambda o: [plan])
+    starts = []
+    monkeypatch.setattr(
+        dataset, "run_episode", lambda *a, options, **k: starts.append(options["start_offset"])
+    )
+    o = Collect(
+        task="metaworld-button-press", source="plans", episodes=3, start_radius=0.02, layout="primitives"
+    )
+    list(dataset._episodes(o, ("primitives",)))
+    assert starts[0] == [0.01, 0.0, 0.0]  # the first pass: as found
+    for start in starts[1:]:  # then the plan's start moved by each episode's seeded offset
+        assert start != starts[0] and all(abs(v - p) <= 0.02 for v, p in zip(start, starts[0]))

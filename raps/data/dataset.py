@@ -119,6 +119,9 @@ def _episodes(o: Collect, layouts: tuple[str, ...]) -> Iterator[tuple[Episode, d
             # The first pass over the plans replays them as found; later passes add noise and offsets.
             if i < len(plans):
                 options = {} if plan_offset is None else {"start_offset": list(plan_offset)}
+            elif plan_offset is not None:  # the plan's own start, moved by this episode's offset (if any)
+                moved = np.asarray(plan_offset, float) + np.asarray(options.get("start_offset", [0.0] * 3))
+                options = {"start_offset": [float(v) for v in moved]}
             flat = [np.asarray(a, dtype=np.float64) for a in plan["actions"]]
             targets = default_targets(o.task)
 
