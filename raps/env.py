@@ -96,6 +96,7 @@ class RapsEnv(gym.Env):
         self._completed: set[str] = set()  # this episode's completed subtasks (multi-task)
         self._reached: set[str] = set()  # subtasks seen complete during the current step
         self._bad_qacc = 0
+        self.task_rng_before_reset = None
 
     def _set_up_actions(self, primitive_set, dummy, horizon) -> None:
         """Action space, horizon and info layout of the control mode (primitives or a low-level one)."""
@@ -182,6 +183,9 @@ class RapsEnv(gym.Env):
                 raise ValueError(f"start_offset must be 3 finite numbers (m), got {offset!r}")
         if seed is not None:
             self.task.seed(seed)
+        #: The task generator's state before this reset's draw (a checkpoint at an episode boundary,
+        #: after a vector env's automatic reset, saves it: the resumed run draws that episode again).
+        self.task_rng_before_reset = self.task.rng_state()
         self.task.reset()
         if offset is not None:
             self._move_start(offset)
@@ -195,6 +199,10 @@ class RapsEnv(gym.Env):
         if self.render_mode == "rgb_array_list":
             self._record()
         return self._observe(), {}
+
+    def restore_task_rng(self, state) -> None:
+        """Put the task's generator back to a saved `task_rng_before_reset` (resume)."""
+        self.task.set_rng_state(state)
 
     def _move_start(self, offset: np.ndarray) -> None:
         """Reset option start_offset, the one way to move the hand before an episode (training's

@@ -132,3 +132,34 @@ def test_resume_equals_uninterrupted_with_exploring_starts(tmp_path):
     np.testing.assert_array_equal(observations(full), observations(part))
     plain = train(tiny(tmp_path / "plain", "sac", "primitives", total=80))
     assert not np.array_equal(observations(plain)[:, 0, :3], observations(full)[:, 0, :3])
+
+
+@pytest.mark.parametrize("algo", ["sac", "dreamer"])
+def test_resume_equals_uninterrupted_where_every_reset_draws_a_new_placement(tmp_path, algo):
+    # robosuite draws each episode's cube from one generator: a checkpoint must carry it, and a resumed
+    # run must not re-seed it (SB3's load would), or the resumed episodes replay the first placements.
+    pytest.importorskip("robosuite")
+    kw = {"task": "robosuite-lift", "horizon": 10}
+    full = train(tiny(tmp_path / "full", algo, "raw", total=40, **kw))
+    part = train(tiny(tmp_path / "part", algo, "raw", total=20, **kw))
+    train(tiny(tmp_path / "part", algo, "raw", total=40, resume=True, **kw))
+    assert without_wall_clock(rows(full)) == without_wall_clock(rows(part))
+    import torch
+
+    if algo == "dreamer":
+        a = torch.load(full / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
+        b = torch.load(part / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
+        assert all(torch.equal(a[k], b[k]) for k in a)
+        return
+    from raps.agents.sb3.models import algo_class
+
+    a, b = (
+        algo_class(algo).load(r / "checkpoints" / "step_40" / "model.zip", device="cpu") for r in (full, part)
+    )
+    assert all(
+        torch.equal(x, y) for x, y in zip(a.policy.state_dict().values(), b.policy.state_dict().values())
+    )
+    # The replayed observations themselves: the cube's start differs between the episodes.
+    a.load_replay_buffer(full / "checkpoints" / "step_40" / "replay_buffer.pkl")
+    buffer = a.replay_buffer.observations[:40, 0]
+    assert len({o.tobytes() for o in buffer[::10]}) == 4  # the four episodes' first observations

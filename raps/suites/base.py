@@ -229,6 +229,14 @@ class Task:
         """Re-seed the task's own generator (suites with randomized initial states); called by
         `RapsEnv.reset(seed=...)` before `reset()`. Fixed-goal suites ignore it."""
 
+    def rng_state(self):
+        """The state of the generator `reset()` draws the initial state from (None: fixed-goal suites
+        draw nothing), so that a checkpoint can save it and a resumed run draw the same placements."""
+        return None
+
+    def set_rng_state(self, state) -> None:
+        """Restore what `rng_state` returned."""
+
     def reset(self) -> None:
         """Put the simulation in the task's initial state (deterministic for a given task seed)."""
         raise NotImplementedError

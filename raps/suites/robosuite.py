@@ -307,6 +307,13 @@ class RobosuiteTask(Task):
         """Re-seed robosuite's reset generator in place (its sampler and robot hold it by reference)."""
         self.env.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
 
+    def rng_state(self):
+        return self.env.rng.bit_generator.state
+
+    def set_rng_state(self, state) -> None:
+        if state is not None:
+            self.env.rng.bit_generator.state = state
+
     def reset(self) -> None:
         self.env.reset()
         self.arm.reset()

@@ -139,9 +139,12 @@ def _to_torch(batch: dict, device: str) -> dict:
     return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
 
 
-def evaluate(agent: Dreamer, env, episodes: int, starts: list | None = None) -> dict:
+def evaluate(agent: Dreamer, env, episodes: int, starts: list | None = None, seed: int | None = None) -> dict:
     """Deterministic-policy episodes; episode i starts from the hand offset `starts[i]`
-    (`eval_start_offsets`; None: the task's own reset)."""
+    (`eval_start_offsets`; None: the task's own reset). `seed`: the task's generator is re-seeded first,
+    so that every evaluation draws the same initial states where the task randomizes them (robosuite)."""
+    if seed is not None:
+        env.unwrapped.task.seed(seed)
     results, completed = [], []
     for i in range(episodes):
         options = None if starts is None else {"start_offset": starts[i]}
@@ -166,12 +169,15 @@ class DreamerLearner:
         eval_env,
         episodes: int,
         starts: list | None = None,
+        seed: int | None = None,
+        envs: list = (),
     ):
         self.agent, self.replay, self.rng = agent, replay, rng
-        self.eval_env, self.episodes, self.starts = eval_env, episodes, starts
+        self.eval_env, self.episodes, self.starts, self.seed = eval_env, episodes, starts, seed
+        self.envs = list(envs)  # the collection envs, whose task generators a checkpoint saves
 
     def evaluate(self) -> dict:
-        return evaluate(self.agent, self.eval_env, self.episodes, self.starts)
+        return evaluate(self.agent, self.eval_env, self.episodes, self.starts, seed=self.seed)
 
     def updates(self) -> int:
         return self.agent.updates
@@ -186,6 +192,8 @@ class DreamerLearner:
                 "optim": self.agent.optim_state(),
                 "prefill_rng": self.rng.bit_generator.state,
                 "torch_rng": torch.get_rng_state(),
+                # Between rounds: each env's next reset draws from here (robosuite's placements).
+                "task_rngs": [e.unwrapped.task.rng_state() for e in self.envs],
             },
             path / "agent.pt",
         )
@@ -207,13 +215,15 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     ckpt = latest_checkpoint(run) if cfg.resume else None
     counters = None
     if ckpt is not None:
-        replay, counters = _restore(ckpt, agent, rng), read_counters(ckpt)
+        replay, counters = _restore(ckpt, agent, rng, envs), read_counters(ckpt)
         print(f"resuming {run} from {ckpt.name}")
     # Raw control: one usage column named after the control mode (info["primitive"] says it).
     names = [p.name for p in envs[0].unwrapped.primitives] or [cfg.control]
     scalars = TensorBoardScalars(run / "tb")
     starts = eval_start_offsets(cfg, cfg.eval_episodes)
-    learner = DreamerLearner(agent, replay, rng, eval_env, cfg.eval_episodes, starts)
+    learner = DreamerLearner(
+        agent, replay, rng, eval_env, cfg.eval_episodes, starts, seed=cfg.seed, envs=envs
+    )
     # Periods are rounded to whole episodes (a collection round is one episode in each env).
     recorder = make_recorder(
         cfg,
@@ -255,8 +265,9 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     recorder.raise_if_interrupted()
 
 
-def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeReplay:
-    """Load a checkpoint's model, optimizers and generators into `agent` and `rng`; returns its replay."""
+def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator, envs: list = ()) -> EpisodeReplay:
+    """Load a checkpoint's model, optimizers and generators into `agent`, `rng` and the collection
+    `envs`' tasks; returns its replay."""
     state = torch.load(ckpt / "agent.pt", weights_only=False)
     agent.load_state_dict(state["params"])
     agent.load_optim_state(state["optim"])
@@ -264,6 +275,8 @@ def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator) -> EpisodeRep
         replay = pickle.load(f)
     rng.bit_generator.state = state["prefill_rng"]
     torch.set_rng_state(state["torch_rng"])
+    for env, saved in zip(envs, state.get("task_rngs", []), strict=False):
+        env.unwrapped.task.set_rng_state(saved)
     return replay
 
 
@@ -280,7 +293,7 @@ def evaluate_checkpoint(
     env = make_env(cfg, derived, cfg.seed, **env_kwargs)
     agent = build_agent(cfg, derived, env, cfg.dreamer)
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
-    stats = evaluate(agent, env, episodes, eval_start_offsets(cfg, episodes))
+    stats = evaluate(agent, env, episodes, eval_start_offsets(cfg, episodes), seed=cfg.seed)
     if video:
         write_video(agent, cfg, derived, run, checkpoint_step(ckpt))
     return stats

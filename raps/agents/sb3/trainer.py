@@ -71,10 +71,20 @@ def usage_names(venv, control: str) -> list[str]:
     return [p.name for p in venv.get_attr("primitives", [0])[0]] or [control]
 
 
-def evaluate(model, venv, episodes: int, frames: list | None = None, starts: list | None = None) -> dict:
+def evaluate(
+    model,
+    venv,
+    episodes: int,
+    frames: list | None = None,
+    starts: list | None = None,
+    seed: int | None = None,
+) -> dict:
     """Deterministic-policy episodes on `venv` (one env); episode i starts from the hand offset
-    `starts[i]` (`eval_start_offsets`; None: the task's own reset). Returns return/success stats and
-    usage."""
+    `starts[i]` (`eval_start_offsets`; None: the task's own reset). `seed`: the env is re-seeded before
+    the first episode, so that every evaluation (and a resumed run's) draws the same initial states
+    where the task randomizes them (robosuite). Returns return/success stats and usage."""
+    if seed is not None:
+        venv.seed(seed)
     results, completed = [], []
     for i in range(episodes):
         if starts is not None:
@@ -96,10 +106,14 @@ def evaluate(model, venv, episodes: int, frames: list | None = None, starts: lis
     return summarize(results, completed)
 
 
-def _start_wrappers(venv) -> list[RandomStart]:
+def _innermost(venv):
     while hasattr(venv, "venv"):
         venv = venv.venv
-    return [e for e in venv.envs if isinstance(e, RandomStart)]
+    return venv
+
+
+def _start_wrappers(venv) -> list[RandomStart]:
+    return [e for e in _innermost(venv).envs if isinstance(e, RandomStart)]
 
 
 class SB3Learner:
@@ -108,11 +122,12 @@ class SB3Learner:
 
     resume_files = ("replay_buffer.pkl",)
 
-    def __init__(self, model, eval_venv, episodes: int, starts: list | None = None):
+    def __init__(self, model, eval_venv, episodes: int, starts: list | None = None, seed: int | None = None):
         self.model, self.eval_venv, self.episodes, self.starts = model, eval_venv, episodes, starts
+        self.seed = seed
 
     def evaluate(self) -> dict:
-        return evaluate(self.model, self.eval_venv, self.episodes, starts=self.starts)
+        return evaluate(self.model, self.eval_venv, self.episodes, starts=self.starts, seed=self.seed)
 
     def updates(self) -> int:
         return int(getattr(self.model, "_n_updates", 0))
@@ -127,6 +142,7 @@ class SB3Learner:
             model.save_replay_buffer(path / "replay_buffer.pkl")
         state = rng_state(model.action_space)
         state["starts"] = [w.state_before_reset for w in _start_wrappers(model.get_env())]
+        state["task_rngs"] = model.get_env().get_attr("task_rng_before_reset")
         with open(path / "rng.pkl", "wb") as f:
             pickle.dump(state, f)
         # What resume checks the restored model against (SB3 only warns on an attribute it cannot load).
@@ -139,6 +155,11 @@ def _restore_rng(ckpt: Path, model, venv) -> None:
     set_rng_state(state, model.action_space)
     for wrapper, saved in zip(_start_wrappers(venv), state.get("starts", []), strict=False):
         wrapper.rng.bit_generator.state = saved
+    for i, saved in enumerate(state.get("task_rngs", [])):
+        venv.env_method("restore_task_rng", saved, indices=i)
+    # Loading re-seeded the envs (SB3 passes its seed to the next reset), which would draw the first
+    # episode's initial state again: the restored generators carry on instead.
+    _innermost(venv)._reset_seeds()
 
 
 class RunCallback(BaseCallback):
@@ -243,7 +264,8 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     eval_venv = make_vec_env(cfg, derived, 1, cfg.seed)
     model, counters = _load_or_build(cfg, derived, run, venv)
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
-    learner = SB3Learner(model, eval_venv, cfg.eval_episodes, eval_start_offsets(cfg, cfg.eval_episodes))
+    starts = eval_start_offsets(cfg, cfg.eval_episodes)
+    learner = SB3Learner(model, eval_venv, cfg.eval_episodes, starts, seed=cfg.seed)
     names = usage_names(venv, cfg.control)
     recorder = make_recorder(
         cfg,
@@ -278,7 +300,7 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
 def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
     video_venv = make_vec_env(cfg, derived, 1, cfg.seed, **video_env_kwargs(cfg.control))
     frames: list = []
-    stats = evaluate(model, video_venv, 1, frames=frames)
+    stats = evaluate(model, video_venv, 1, frames=frames, seed=cfg.seed)
     video_venv.close()
     return save_video(frames, run, step, stats["success"])
 
@@ -297,7 +319,7 @@ def evaluate_checkpoint(
     episodes started as the run's evaluations were (`eval_starts`)."""
     venv = make_vec_env(cfg, derived, 1, cfg.seed, **env_kwargs)
     model = algo_class(cfg.algo, cfg.control).load(ckpt / "model.zip", env=venv, device=derived.device)
-    stats = evaluate(model, venv, episodes, starts=eval_start_offsets(cfg, episodes))
+    stats = evaluate(model, venv, episodes, starts=eval_start_offsets(cfg, episodes), seed=cfg.seed)
     venv.close()
     if video:
         write_video(model, cfg, derived, run, step)
