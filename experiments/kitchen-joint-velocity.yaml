@@ -21,9 +21,13 @@ claims:
 scales:
   cpu:
     # As kitchen-single's raw runs: the Kitchen pilot's learner (SAC from state with self-imitation,
-    # beyond the paper), 15 CPU minutes a run, evaluated as they are, two at a time (2 runs: ~16 min).
+    # beyond the paper), 15 CPU minutes a run, two at a time (2 runs: ~16 min). Evaluated from the
+    # scene's reset: the hand offsets of the other arms' evaluations move the hand through the mocap
+    # weld, which this control turns off, so raps train refuses them here. (The runs of 2026-12-21 in
+    # docs/results/kitchen/kitchen-joint-velocity were given offsets before that check existed; their
+    # hands did not follow them: a (+3, +3, +3) cm offset moved the hand (0, -0.1, -1.3) cm.)
     base: {algo: sac, sac.self_imitation: 5.0, obs: state, total_steps: 10000000, max_cpu_minutes: 15,
-           video: false, eval_count: 15, eval_starts: offsets, eval_episodes: 5, log_every: 2800,
+           video: false, eval_count: 15, eval_starts: reset, eval_episodes: 5, log_every: 2800,
            checkpoint_every: 5000}
     resources: {cpus: 1}
   full:

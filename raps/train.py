@@ -53,6 +53,11 @@ def validate(cfg: TrainConfig) -> None:
     check_domains(cfg)  # every field's own domain first: the checks below may rely on them
     if cfg.resume and cfg.force:
         raise ValueError("--resume and --force exclude each other")
+    if cfg.eval_starts == "offsets" and cfg.control == "joint_velocity":
+        raise ValueError(
+            "eval_starts='offsets' moves the hand through the mocap weld, which control='joint_velocity' "
+            "turns off (the offsets would not be reached); use eval_starts='reset'"
+        )
     if getattr(cfg, "eval_at", None) is not None and cfg.eval_count is not None:
         raise ValueError("eval_at (evaluations at given env steps) and eval_count exclude each other")
     tasks = raps.list_tasks()

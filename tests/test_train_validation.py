@@ -1,5 +1,7 @@
 """Bad training configs fail with a clear message before a run directory exists."""
 
+import dataclasses
+
 import pytest
 from tiny_run import TASK, tiny
 
@@ -171,3 +173,13 @@ def test_the_support_table_decides(monkeypatch):
         validate(cfg)
     monkeypatch.setitem(SUPPORT, "sac.primitive_explore", Support("reads the table", algo=("sac", "ppo")))
     validate(cfg)  # the table allows it now: no other check says otherwise
+
+
+def test_evaluation_offsets_are_refused_under_joint_velocity_control():
+    pytest.importorskip("gymnasium_robotics")
+    from raps.train import TrainConfig, validate
+
+    cfg = TrainConfig(task="kitchen-microwave", control="joint_velocity", obs="state", eval_starts="offsets")
+    with pytest.raises(ValueError, match="eval_starts='offsets' moves the hand through the mocap weld"):
+        validate(cfg)
+    validate(dataclasses.replace(cfg, eval_starts="reset"))
