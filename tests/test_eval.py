@@ -22,6 +22,20 @@ def test_eval_reports_usage(tmp_path, capsys):
     assert json.loads((run / f"eval_{TASK}.json").read_text()) == out
 
 
+def test_eval_videos_are_named_by_their_setting_and_never_replace_the_run_s(tmp_path, capsys):
+    run = train(tiny(tmp_path / "v", "sac", "primitives", total=20))
+    (run / "videos").mkdir()
+    training_video = run / "videos" / "eval_step_20.mp4"  # where the run's own final video goes
+    training_video.write_bytes(before := b"the run's video")
+    for _ in range(2):
+        assert main(["eval", "--run", str(run), "--episodes", "1", "--seed", "3", "--video"]) == 0
+    names = sorted(p.name for p in (run / "videos").glob("*.mp4"))
+    assert names == sorted(
+        [training_video.name, "raps_eval_step_20_seed3.mp4", "raps_eval_step_20_seed3-2.mp4"]
+    )
+    assert training_video.read_bytes() == before
+
+
 SWEEP = "metaworld-sweep-into"
 
 

@@ -53,14 +53,26 @@ def summarize(
     return stats
 
 
-def save_video(frames: list, run: Path, step: int, success: float) -> Path:
+def save_video(frames: list, run: Path, step: int, success: float, name: str | None = None) -> Path:
+    """<run>/videos/eval_step_<step>.mp4 (a training run's), or `name` (raps eval's), never over an
+    existing video: a later one gets -2, -3, ... before its extension."""
     import imageio.v2 as imageio
 
     (run / "videos").mkdir(exist_ok=True)
-    path = run / "videos" / f"eval_step_{step}.mp4"
+    path = run / "videos" / (name or f"eval_step_{step}.mp4")
+    n = 2
+    while path.exists():
+        path = path.with_name(f"{(name or f'eval_step_{step}.mp4').removesuffix('.mp4')}-{n}.mp4")
+        n += 1
     imageio.mimwrite(path, frames, fps=30, macro_block_size=16)
     print(f"eval video: {path} (success {success:.0f})")
     return path
+
+
+def eval_video_name(step: int, env_kwargs: dict, seed: int) -> str:
+    """raps eval's video: the checkpoint's step, the arm it ran on (if another) and the seed."""
+    robot = f"_{env_kwargs['robot']}" if env_kwargs.get("robot") else ""
+    return f"raps_eval_step_{step}{robot}_seed{seed}.mp4"
 
 
 def primitive_kwargs(cfg: TrainConfig) -> dict:

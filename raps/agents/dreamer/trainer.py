@@ -12,6 +12,7 @@ import torch
 
 from raps.agents.common import (
     eval_start_offsets,
+    eval_video_name,
     make_env,
     make_recorder,
     save_video,
@@ -280,11 +281,13 @@ def _restore(ckpt: Path, agent: Dreamer, rng: np.random.Generator, envs: list = 
     return replay
 
 
-def write_video(agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
-    env = make_env(cfg, derived, cfg.seed, **video_env_kwargs(cfg.control))
+def write_video(
+    agent: Dreamer, cfg: TrainConfig, derived: Derived, run: Path, step: int, env_kwargs=None, name=None
+) -> Path:
+    env = make_env(cfg, derived, cfg.seed, **(env_kwargs or {}), **video_env_kwargs(cfg.control))
     frames: list = []
     _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, frames=frames)
-    return save_video(frames, run, step, st["success"])
+    return save_video(frames, run, step, st["success"], name)
 
 
 def evaluate_checkpoint(
@@ -295,5 +298,6 @@ def evaluate_checkpoint(
     agent.load_state_dict(torch.load(ckpt / "agent.pt", weights_only=False)["params"])
     stats = evaluate(agent, env, episodes, eval_start_offsets(cfg, episodes), seed=cfg.seed)
     if video:
-        write_video(agent, cfg, derived, run, checkpoint_step(ckpt))
+        step = checkpoint_step(ckpt)
+        write_video(agent, cfg, derived, run, step, env_kwargs, eval_video_name(step, env_kwargs, cfg.seed))
     return stats

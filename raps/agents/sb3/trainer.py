@@ -16,6 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 from raps.agents.common import (
     RandomStart,
     eval_start_offsets,
+    eval_video_name,
     make_env,
     make_recorder,
     save_video,
@@ -297,12 +298,16 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
     recorder.raise_if_interrupted()
 
 
-def write_video(model, cfg: TrainConfig, derived: Derived, run: Path, step: int) -> Path:
-    video_venv = make_vec_env(cfg, derived, 1, cfg.seed, **video_env_kwargs(cfg.control))
+def write_video(
+    model, cfg: TrainConfig, derived: Derived, run: Path, step: int, env_kwargs: dict | None = None, name=None
+) -> Path:
+    video_venv = make_vec_env(
+        cfg, derived, 1, cfg.seed, **(env_kwargs or {}), **video_env_kwargs(cfg.control)
+    )
     frames: list = []
     stats = evaluate(model, video_venv, 1, frames=frames, seed=cfg.seed)
     video_venv.close()
-    return save_video(frames, run, step, stats["success"])
+    return save_video(frames, run, step, stats["success"], name)
 
 
 def evaluate_checkpoint(
@@ -322,5 +327,5 @@ def evaluate_checkpoint(
     stats = evaluate(model, venv, episodes, starts=eval_start_offsets(cfg, episodes), seed=cfg.seed)
     venv.close()
     if video:
-        write_video(model, cfg, derived, run, step)
+        write_video(model, cfg, derived, run, step, env_kwargs, eval_video_name(step, env_kwargs, cfg.seed))
     return stats
