@@ -294,3 +294,20 @@ def test_collection_envs_default_to_the_papers_per_suite():
     assert DreamerConfig(n_envs=3).envs_for("kitchen-microwave") == 3
     with pytest.raises(ValueError, match="dreamer.n_envs"):
         DreamerConfig(n_envs=0).envs_for("metaworld-drawer-close")
+
+
+def test_how_often_a_run_evaluates_does_not_change_what_it_learns(tmp_path):
+    import dataclasses
+
+    import torch
+    from tiny_run import tiny
+
+    from raps.train import train
+
+    often = train(tiny(tmp_path / "often", "dreamer", "primitives", total=60))  # an evaluation every 20
+    rarely = train(
+        dataclasses.replace(tiny(tmp_path / "rarely", "dreamer", "primitives", total=60), eval_every=60)
+    )
+    a = torch.load(often / "checkpoints" / "step_60" / "agent.pt", weights_only=False)["params"]
+    b = torch.load(rarely / "checkpoints" / "step_60" / "agent.pt", weights_only=False)["params"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

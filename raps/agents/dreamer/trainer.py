@@ -149,7 +149,12 @@ def evaluate(agent: Dreamer, env, episodes: int, starts: list | None = None, see
     results, completed = [], []
     for i in range(episodes):
         options = None if starts is None else {"start_offset": starts[i]}
-        _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, options=options)
+        # The latent samples of an evaluation come from a generator of its own (seeded per episode), not
+        # torch's global one that training draws from: how often a run evaluates never changes what it
+        # learns, and an evaluation's result depends on the policy alone.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(i)
+            _, st = run_episode(env, agent, np.random.default_rng(0), explore=False, options=options)
         results.append((st["return"], st["success"], st["usage"]))
         if "completed_tasks" in st:
             completed.append(st["completed_tasks"])
