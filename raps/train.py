@@ -284,8 +284,22 @@ def train(cfg: TrainConfig, *, keep_total_steps: bool = False) -> Path:
     validate(cfg)
     if cfg.resume:
         run = _run_dir(cfg)
+        if not (run / "config.json").is_file():
+            raise ValueError(
+                f"--resume: {run} holds no config.json (no run of raps train to continue); give the run's "
+                "directory, or start a new run without --resume"
+            )
         saved = json.loads((run / "config.json").read_text())
         resumed = config_from_json(saved)
+        for flag, given, had in (
+            ("--max-minutes", cfg.max_minutes, resumed.max_minutes),
+            ("--max-cpu-minutes", cfg.max_cpu_minutes, resumed.max_cpu_minutes),
+        ):
+            if given is not None and had is None:
+                raise ValueError(
+                    f"--resume {flag} {given}: the run was started without that budget and a resume may "
+                    "only grow a run's budgets; continue it without the flag, or start a new run"
+                )
         # The saved run defines the experiment; only the length (steps, wall-clock and CPU budgets) may
         # grow (an eval_count grid spans the grown budget from there on).
         minutes = resumed.max_minutes

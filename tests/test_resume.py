@@ -163,3 +163,18 @@ def test_resume_equals_uninterrupted_where_every_reset_draws_a_new_placement(tmp
     a.load_replay_buffer(full / "checkpoints" / "step_40" / "replay_buffer.pkl")
     buffer = a.replay_buffer.observations[:40, 0]
     assert len({o.tobytes() for o in buffer[::10]}) == 4  # the four episodes' first observations
+
+
+def test_a_resume_cannot_add_a_budget_the_run_never_had_nor_continue_a_directory_without_a_run(tmp_path):
+    run = train(tiny(tmp_path / "r", "sac", "primitives", total=20))
+    with pytest.raises(ValueError, match="--max-minutes 5.0: the run was started without that budget"):
+        train(tiny(tmp_path / "r", "sac", "primitives", total=40, max_minutes=5.0, resume=True))
+    with pytest.raises(ValueError, match="--max-cpu-minutes 5.0: the run was started without"):
+        train(tiny(tmp_path / "r", "sac", "primitives", total=40, max_cpu_minutes=5.0, resume=True))
+    assert int(rows(run)[-1]["env_steps"]) == 20  # nothing ran
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "mine.txt").write_text("a user's file")
+    with pytest.raises(ValueError, match="holds no config.json"):
+        train(tiny(other, "sac", "primitives", total=20, resume=True))
+    assert [p.name for p in other.iterdir()] == ["mine.txt"]
