@@ -58,3 +58,11 @@ def test_dense_reward_trains_and_is_recorded(tmp_path):
     returns = [float(r["train_return"]) for r in rows(run) if r["train_return"]]
     # Meta-World's shaped reward: fractional returns, unlike the sparse reward's whole numbers.
     assert returns and all(0.0 < r < 50.0 and r != round(r) for r in returns)
+
+
+def test_ppo_counts_gradient_steps_as_the_other_algorithms_do(tmp_path):
+    # tiny: 2 envs x 10 steps a rollout in minibatches of 10 (n_minibatches 2), one epoch: 2 steps a rollout.
+    run = train(tiny(tmp_path / "ppo", "ppo", "primitives", total=40))
+    last = rows(run)[-1]
+    assert [(int(r["env_steps"]), int(r["updates"])) for r in rows(run)] == [(20, 2), (40, 4)]  # 2 a rollout
+    assert last["updates"] == "4"

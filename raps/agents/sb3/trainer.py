@@ -131,7 +131,13 @@ class SB3Learner:
         return evaluate(self.model, self.eval_venv, self.episodes, starts=self.starts, seed=self.seed)
 
     def updates(self) -> int:
-        return int(getattr(self.model, "_n_updates", 0))
+        """Gradient steps so far. SB3's PPO counts epochs (`_n_updates` grows by n_epochs per rollout),
+        each of which takes one step per minibatch: counted in steps here, as SAC's and Dreamer's are."""
+        n = int(getattr(self.model, "_n_updates", 0))
+        if hasattr(self.model, "n_epochs") and hasattr(self.model, "n_steps"):
+            rollout = self.model.n_steps * self.model.n_envs
+            n *= -(-rollout // self.model.batch_size)
+        return n
 
     def save_policy(self, path: Path) -> None:
         self.model.save(path / "model.zip")
