@@ -150,6 +150,12 @@ def test_resume_equals_uninterrupted_where_every_reset_draws_a_new_placement(tmp
         a = torch.load(full / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
         b = torch.load(part / "checkpoints" / "step_40" / "agent.pt", weights_only=False)["params"]
         assert all(torch.equal(a[k], b[k]) for k in a)
+        import pickle
+
+        with open(full / "checkpoints" / "step_40" / "replay.pkl", "rb") as f:
+            episodes = pickle.load(f).episodes
+        # Two collection envs, two rounds: each episode from a placement of its own (one stream per env).
+        assert len(episodes) == 4 and len({e["obs"][0].tobytes() for e in episodes}) == 4
         return
     from raps.agents.sb3.models import algo_class
 

@@ -214,6 +214,8 @@ def train_dreamer(cfg: TrainConfig, derived: Derived, run: Path, dcfg: DreamerCo
     dcfg = dcfg or cfg.dreamer
     torch.manual_seed(cfg.seed)
     envs = [make_env(cfg, derived, cfg.seed) for _ in range(derived.n_envs)]
+    for i, env in enumerate(envs):  # as SB3 seeds its envs: where resets draw a state (robosuite),
+        env.unwrapped.task.seed(cfg.seed + i)  # each env its own stream; fixed-goal suites ignore it
     eval_env = make_env(cfg, derived, cfg.seed)
     agent = build_agent(cfg, derived, envs[0], dcfg)
     replay = EpisodeReplay(cfg.seed)
