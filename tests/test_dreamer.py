@@ -296,6 +296,7 @@ def test_collection_envs_default_to_the_papers_per_suite():
         DreamerConfig(n_envs=0).envs_for("metaworld-drawer-close")
 
 
+@pytest.mark.slow  # two Dreamer runs (~20 s); make test-slow
 def test_how_often_a_run_evaluates_does_not_change_what_it_learns(tmp_path):
     import dataclasses
 

@@ -134,7 +134,7 @@ def test_resume_equals_uninterrupted_with_exploring_starts(tmp_path):
     assert not np.array_equal(observations(plain)[:, 0, :3], observations(full)[:, 0, :3])
 
 
-@pytest.mark.parametrize("algo", ["sac", "dreamer"])
+@pytest.mark.parametrize("algo", ["sac", pytest.param("dreamer", marks=pytest.mark.slow)])  # CI: SAC only
 def test_resume_equals_uninterrupted_where_every_reset_draws_a_new_placement(tmp_path, algo):
     # robosuite draws each episode's cube from one generator: a checkpoint must carry it, and a resumed
     # run must not re-seed it (SB3's load would), or the resumed episodes replay the first placements.
