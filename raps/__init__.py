@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -103,8 +104,7 @@ def make(
     _check_prior(task, control, kwargs.get("prior"))
     check_reward(task, kwargs.get("reward", "sparse"))
     env_kwargs = {k: v for k, v in kwargs.items() if k not in _TASK_OPTIONS}
-    static = {"obs", "render_mode", "stop_tolerance", "success_check_every", "render_size", "record_every"}
-    static |= {"primitive_set", "dummy"}
+    static = inspect.signature(check_env_options).parameters  # the options it checks
     check_env_options(
         obs=obs,
         image_size=image_size,

@@ -65,7 +65,7 @@ class RapsEnv(gym.Env):
         record_every: int = 10,
         prior=None,
     ):
-        _check_options(task, control, obs, reward, render_mode, horizon, stop_tolerance)
+        _check_options(task, control, reward)
         _check_prior_given(control, prior)
         check_env_options(
             obs=obs,
@@ -219,14 +219,13 @@ class RapsEnv(gym.Env):
             return self._step_low_level(action)
         name, args = self.codec.decode(action)
         index = self.codec.index(name)
-        on_step, last_frame_at = None, [-1]
-        if self.render_mode == "rgb_array_list":
+        on_step, recording = None, self.render_mode == "rgb_array_list"
+        if recording:
             every = self.record_every
 
             def on_step(k: int) -> None:
                 if k % every == 0:
                     self._record()
-                    last_frame_at[0] = k
 
         outcome = execute(
             self.arm,
@@ -240,7 +239,9 @@ class RapsEnv(gym.Env):
         info = self._step_info(
             name, index, outcome.low_level_steps, outcome.success, args, outcome.final_pos_error
         )
-        return self._finish(outcome.success, info, frame_taken=last_frame_at[0] == outcome.low_level_steps)
+        # on_step recorded the last low-level step when the primitive's step count divides by record_every
+        frame_taken = recording and outcome.low_level_steps % self.record_every == 0
+        return self._finish(outcome.success, info, frame_taken=frame_taken)
 
     def _step_low_level(self, action):
         space = self.action_space
@@ -357,7 +358,8 @@ def _check_choice(label: str, value, allowed) -> None:
         raise ValueError(f"{label}={value!r} is not allowed; choose one of {list(allowed)}")
 
 
-def _check_options(task: Task, control, obs, reward, render_mode, horizon, stop_tolerance) -> None:
+def _check_options(task: Task, control, reward) -> None:
+    """The options that depend on the task (the rest: `check_env_options`)."""
     _check_choice("control", control, CONTROLS)
     if control not in task.controls:
         raise ValueError(f"control={control!r} is not offered by this task; it offers {list(task.controls)}")
