@@ -14,7 +14,9 @@ Resume (`--resume`): the experiment must be unchanged (same trials); Tune's `Tun
 the unfinished and errored trials, each trial skips itself if its run directory says it is done, and an
 interrupted run continues from its last checkpoint. A resume that finds no Tune state to restore (the
 driver died before Tune saved any), or one given `--max-concurrent` (Tune's restore would keep the old
-limit), runs the grid again with a new Tune state, with the same effect; the old state is kept aside."""
+limit), runs the grid again with a new Tune state, with the same effect; the old state is kept aside.
+Trials run from the directory the sweep was started in; a resume from another one is refused where the
+file names a relative path (a prior) and the first directory is still there."""
 
 from __future__ import annotations
 
@@ -113,10 +115,37 @@ def _check_directory(directory: Path, exp: Experiment, options: SweepOptions) ->
                 f"{changed[:10]}); restore the file (a copy is in {directory / 'experiment.yaml'}) or "
                 "start a new sweep with another --storage"
             )
+        _check_launch_directory(directory, saved, exp)
     elif exists and not options.replace:
         raise SweepError(
             f"sweep directory {directory} already exists; pass --resume to continue it or use another "
             "--storage"
+        )
+
+
+# Trial fields that name files: relative ones resolve in the directory the trials run from.
+PATH_FIELDS = ("prior", "sac.demo_plans")
+
+
+def _check_launch_directory(directory: Path, saved: dict, exp: Experiment) -> None:
+    """A resume runs its trials where the sweep was started: from another directory a relative prior
+    path could name another prior, and the trials not yet started would train on it."""
+    relative = sorted(
+        {
+            str(t.overrides[name])
+            for t in exp.trials()
+            for name in PATH_FIELDS
+            if t.overrides.get(name) is not None and not Path(str(t.overrides[name])).is_absolute()
+        }
+    )
+    started = {s.get("cwd") for s in (saved.get("trials") or {}).values() if isinstance(s, dict)}
+    here = Path.cwd().resolve()
+    elsewhere = sorted(d for d in started if d and Path(d).is_dir() and Path(d).resolve() != here)
+    if relative and elsewhere:
+        raise SweepError(
+            f"--resume: {directory} was started from {elsewhere[0]} and the experiment names paths "
+            f"relative to it ({', '.join(relative[:3])}); run the resume from that directory so that "
+            "they name the same files"
         )
 
 
