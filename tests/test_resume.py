@@ -184,3 +184,38 @@ def test_a_resume_cannot_add_a_budget_the_run_never_had_nor_continue_a_directory
     with pytest.raises(ValueError, match="holds no config.json"):
         train(tiny(other, "sac", "primitives", total=20, resume=True))
     assert [p.name for p in other.iterdir()] == ["mine.txt"]
+
+
+def test_a_checkpoint_inside_an_episode_says_so_and_its_resume_warns(tmp_path, monkeypatch, capsys):
+    """An episode cut short by a diverged simulation moves the later episode ends off the checkpoint
+    steps: those checkpoints record it, and resuming from one warns that it is not exact."""
+    from raps.env import RapsEnv
+    from raps.runs.checkpoints import read_counters
+
+    warnings = RapsEnv._qacc_warnings
+    fired = []
+
+    def diverge_once(self):  # the training env's 2nd step of its 2nd episode (env step 7) diverges
+        if not fired and self._t == 2 and getattr(self, "_episodes_seen", 0) == 2:
+            fired.append(self)
+            return 10**6
+        return warnings(self)
+
+    reset = RapsEnv.reset
+
+    def counting_reset(self, *args, **kwargs):
+        self._episodes_seen = getattr(self, "_episodes_seen", 0) + 1
+        return reset(self, *args, **kwargs)
+
+    monkeypatch.setattr(RapsEnv, "_qacc_warnings", diverge_once)
+    monkeypatch.setattr(RapsEnv, "reset", counting_reset)
+    run = train(tiny(tmp_path / "run", "sac", "primitives", total=40))
+    assert len(fired) == 1
+    # Episodes now end at env steps 5, 7, 12, 17, 22, ...: both checkpoints fall inside one.
+    assert [read_counters(run / "checkpoints" / f"step_{n}")["mid_episode"] for n in (20, 40)] == [True, True]
+    monkeypatch.undo()
+    capsys.readouterr()
+    train(tiny(tmp_path / "run", "sac", "primitives", total=60, resume=True))
+    assert "fell inside an episode" in capsys.readouterr().err
+    clean = train(tiny(tmp_path / "clean", "sac", "primitives", total=20))
+    assert read_counters(clean / "checkpoints" / "step_20")["mid_episode"] is False

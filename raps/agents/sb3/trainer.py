@@ -5,6 +5,7 @@ bookkeeping (metrics, TensorBoard, progress, counters, when to evaluate and chec
 from __future__ import annotations
 
 import pickle
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +127,9 @@ class SB3Learner:
     def __init__(self, model, eval_venv, episodes: int, starts: list | None = None, seed: int | None = None):
         self.model, self.eval_venv, self.episodes, self.starts = model, eval_venv, episodes, starts
         self.seed = seed
+        self.mid_episode = False
+        """Whether some env is inside an episode at this boundary (set by RunCallback): an episode cut
+        short (`sim_unstable`) shifts the later ones off the quantum, and a resume starts new episodes."""
 
     def evaluate(self) -> dict:
         return evaluate(self.model, self.eval_venv, self.episodes, starts=self.starts, seed=self.seed)
@@ -152,8 +156,9 @@ class SB3Learner:
         state["task_rngs"] = model.get_env().get_attr("task_rng_before_reset")
         with open(path / "rng.pkl", "wb") as f:
             pickle.dump(state, f)
-        # What resume checks the restored model against (SB3 only warns on an attribute it cannot load).
-        return {"self_imitation_store": len(getattr(model, "successes", ()))}
+        # What resume checks the restored model against (SB3 only warns on an attribute it cannot load),
+        # and whether resuming here can equal the uninterrupted run.
+        return {"self_imitation_store": len(getattr(model, "successes", ())), "mid_episode": self.mid_episode}
 
 
 def _restore_rng(ckpt: Path, model, venv) -> None:
@@ -173,10 +178,11 @@ class RunCallback(BaseCallback):
     """Reports SB3's steps to the recorder (per-env episode returns, low-level steps, primitive usage)
     and calls its boundaries at episode/rollout boundaries, between updates, so that resume is exact."""
 
-    def __init__(self, recorder: RunRecorder, quantum: int, n_envs: int):
+    def __init__(self, recorder: RunRecorder, learner: SB3Learner, quantum: int, n_envs: int):
         super().__init__()
-        self.recorder, self.quantum = recorder, quantum
+        self.recorder, self.learner, self.quantum = recorder, learner, quantum
         self._ep_return = np.zeros(n_envs)
+        self._ep_steps = np.zeros(n_envs, dtype=np.int64)
         self._ep_success = np.zeros(n_envs, dtype=bool)
         self.out_of_time = False
 
@@ -189,6 +195,7 @@ class RunCallback(BaseCallback):
             self.recorder.add_steps(int(info["low_level_steps"]), [info["primitive"]])
             self._ep_return[i] += float(rewards[i])
             self._ep_success[i] |= bool(info["success"])
+            self._ep_steps[i] = 0 if dones[i] else self._ep_steps[i] + 1
             if dones[i]:
                 self.recorder.end_episode(self._ep_return[i], bool(self._ep_success[i]))
                 self._ep_return[i], self._ep_success[i] = 0.0, False
@@ -212,6 +219,7 @@ class RunCallback(BaseCallback):
         # Never at step 0: a run stops at an episode boundary it reached, with a checkpoint to resume from.
         if not final and step > 0 and self.recorder.out_of_time():
             final = self.out_of_time = True  # wrap up here; the next step tells SB3 to stop
+        self.learner.mid_episode = bool(self._ep_steps.any())
         self.recorder.boundary(step, since=step - self.quantum, final=final)
         if self.recorder.interrupted is not None:
             self.out_of_time = True  # stopped by SIGTERM after a checkpoint: the next step ends learn
@@ -262,6 +270,13 @@ def _load_or_build(cfg: TrainConfig, derived: Derived, run: Path, venv):
             )
         model.successes.drop_partial_episodes()  # the envs start new episodes on resume
     print(f"resuming {run} from {ckpt.name}")
+    if counters.get("mid_episode"):
+        print(
+            f"warning: {ckpt.name} fell inside an episode (an earlier one was cut short when the simulation "
+            "diverged, sim_unstable); the resumed envs start new episodes, so this run will not equal an "
+            "uninterrupted one step for step",
+            file=sys.stderr,
+        )
     return model, counters
 
 
@@ -284,7 +299,7 @@ def train_sb3(cfg: TrainConfig, derived: Derived, run: Path) -> None:
         unit=derived.quantum,
         keep_best=True,
     )
-    callback = RunCallback(recorder, derived.quantum, derived.n_envs)
+    callback = RunCallback(recorder, learner, derived.quantum, derived.n_envs)
     if cfg.algo == "sac" and cfg.sac.demos and counters is None:
         # After the recorder exists, so that the recorded wall-clock includes the demonstrations.
         from raps.agents.sb3.demos import add_demonstrations
