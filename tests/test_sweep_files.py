@@ -88,6 +88,35 @@ def test_trial_ids_are_deterministic_readable_and_change_with_any_setting():
     assert not {t.id for t in a} & {t.id for t in parse(changed, "cpu").trials()}
 
 
+def test_the_fingerprint_changes_with_the_trials_not_with_the_order_of_an_axis_s_values(tmp_path):
+    import json
+
+    from raps.sweep.runner import SweepError, SweepOptions, _check_directory
+
+    exp = parse(_data(), "cpu")
+    grid = {"task": ["metaworld-reach", "metaworld-drawer-close"], "control": ["raw", "primitives"]}
+    reordered = parse(_data(grid=grid), "cpu")
+    assert [t.id for t in reordered.trials()] != [t.id for t in exp.trials()]
+    assert reordered.fingerprint() == exp.fingerprint()
+    # A sweep recorded before the fingerprint was order-free still matches its own file.
+    assert exp.matches(exp.fingerprint(in_file_order=True)) and exp.matches(exp.fingerprint())
+    assert reordered.fingerprint(in_file_order=True) != exp.fingerprint(in_file_order=True)  # as it was
+    changed = parse(
+        _data(base={"algo": "sac", "obs": "state", "total_steps": 21, "sac.batch_size": 16}), "cpu"
+    )
+    assert not changed.matches(exp.fingerprint()) and not changed.matches(exp.fingerprint(in_file_order=True))
+
+    directory = tmp_path / "unit-cpu"
+    directory.mkdir()
+    (directory / "sweep.json").write_text(json.dumps({"fingerprint": exp.fingerprint(in_file_order=True)}))
+    options = SweepOptions(storage=tmp_path, resume=True)
+    _check_directory(directory, exp, options)  # resumes
+    (directory / "sweep.json").write_text(json.dumps({"fingerprint": exp.fingerprint()}))
+    _check_directory(directory, reordered, options)
+    with pytest.raises(SweepError, match="trials added or removed"):
+        _check_directory(directory, changed, options)
+
+
 def test_when_rules_set_fields_for_matching_trials_only():
     exp = parse(_data(when=[{"if": {"control": "raw"}, "set": {"horizon": 10}}]), "cpu")
     horizons = {t.params["control"]: t.overrides.get("horizon") for t in exp.trials()}

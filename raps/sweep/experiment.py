@@ -108,10 +108,18 @@ class Experiment:
     def axes(self) -> list[str]:
         return list(self.grid)
 
-    def fingerprint(self) -> str:
-        """Changes whenever the trials would: what `--resume` checks against the sweep it continues."""
+    def fingerprint(self, in_file_order: bool = False) -> str:
+        """Changes whenever the trials would, not with the order of an axis's values: what `--resume`
+        checks against the sweep it continues. `in_file_order`: as sweeps recorded it until 2026-12-24
+        (the trials in the grid's order), which `matches` also accepts."""
         data = [(t.id, t.overrides, [dataclasses.asdict(e) for e in t.evaluations]) for t in self.trials()]
+        if not in_file_order:
+            data.sort(key=lambda entry: entry[0])
         return hashlib.sha256(json.dumps(data, default=fields.plain, sort_keys=True).encode()).hexdigest()
+
+    def matches(self, fingerprint: str | None) -> bool:
+        """Whether a sweep's recorded fingerprint is of these trials."""
+        return fingerprint in (self.fingerprint(), self.fingerprint(in_file_order=True))
 
     def trials(self) -> list[Trial]:
         """The grid's trials, each validated (computed once)."""

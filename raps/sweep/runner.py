@@ -108,12 +108,16 @@ def _check_directory(directory: Path, exp: Experiment, options: SweepOptions) ->
         if not (directory / "sweep.json").exists():
             raise SweepError(f"--resume: {directory} holds no sweep to continue")
         saved = trial_files.read_json(directory / "sweep.json", {})
-        if saved.get("fingerprint") != exp.fingerprint():
+        if not exp.matches(saved.get("fingerprint")):
             changed = sorted(set(saved.get("trials", {})) ^ {t.id for t in exp.trials()})
+            what = (
+                f"trials added or removed: {changed[:10]}"
+                if changed
+                else "the same trials, other evaluations"
+            )
             raise SweepError(
-                f"--resume: the experiment changed since {directory} started (trials added or removed: "
-                f"{changed[:10]}); restore the file (a copy is in {directory / 'experiment.yaml'}) or "
-                "start a new sweep with another --storage"
+                f"--resume: the experiment changed since {directory} started ({what}); restore the file (a "
+                f"copy is in {directory / 'experiment.yaml'}) or start a new sweep with another --storage"
             )
         _check_launch_directory(directory, saved, exp)
     elif exists and not options.replace:
@@ -302,7 +306,8 @@ def _write_sweep_files(directory: Path, exp: Experiment, trials: list[Trial], cl
     data = {
         "name": exp.name,
         "scale": exp.scale,
-        "fingerprint": exp.fingerprint(),
+        # A resumed sweep keeps the fingerprint it was started with (its archive was made with it).
+        "fingerprint": saved["fingerprint"] if exp.matches(saved.get("fingerprint")) else exp.fingerprint(),
         "axes": exp.axes,
         "replicates": list(exp.replicates),
         "resources": {"cpus": exp.cpus, "gpus": exp.gpus},
