@@ -37,7 +37,7 @@ def progress_by_task(sweep_dir: Path, stage_one, arm_axis: str) -> dict[str, dic
             f"{sweep_dir} is a sweep of {sweep.get('name')!r} at the {sweep.get('scale')!r} scale, not of "
             f"{stage_one.name!r} at the {stage_one.scale!r} scale"
         )
-    if not stage_one.matches(sweep.get("fingerprint")):
+    if not stage_one.matches(sweep):
         raise SystemExit(f"{sweep_dir}: its trials are not this file's (the experiment changed since it ran)")
     out: dict[str, dict[str, list[float]]] = {}
     for record in records:

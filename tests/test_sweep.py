@@ -492,6 +492,7 @@ def test_archiving_merges_into_an_earlier_archive_and_refuses_another_experiment
     shutil.copytree(partial, other)
     sweep = json.loads((other / "sweep.json").read_text())
     sweep["fingerprint"] = "something else"
+    sweep["trials"].pop(dropped)  # another grid (trial ids hash every setting)
     (other / "sweep.json").write_text(json.dumps(sweep))
     with pytest.raises(ValueError, match="is not an archive of this experiment"):
         archive_sweep(other, out)

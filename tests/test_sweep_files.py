@@ -91,30 +91,49 @@ def test_trial_ids_are_deterministic_readable_and_change_with_any_setting():
 def test_the_fingerprint_changes_with_the_trials_not_with_the_order_of_an_axis_s_values(tmp_path):
     import json
 
+    from raps.sweep.archive import _same_experiment
     from raps.sweep.runner import SweepError, SweepOptions, _check_directory
 
     exp = parse(_data(), "cpu")
     grid = {"task": ["metaworld-reach", "metaworld-drawer-close"], "control": ["raw", "primitives"]}
     reordered = parse(_data(grid=grid), "cpu")
-    assert [t.id for t in reordered.trials()] != [t.id for t in exp.trials()]
+    ids, reordered_ids = [t.id for t in exp.trials()], [t.id for t in reordered.trials()]
+    assert reordered_ids != ids and sorted(reordered_ids) == sorted(ids)
     assert reordered.fingerprint() == exp.fingerprint()
-    # A sweep recorded before the fingerprint was order-free still matches its own file.
-    assert exp.matches(exp.fingerprint(in_file_order=True)) and exp.matches(exp.fingerprint())
-    assert reordered.fingerprint(in_file_order=True) != exp.fingerprint(in_file_order=True)  # as it was
     changed = parse(
         _data(base={"algo": "sac", "obs": "state", "total_steps": 21, "sac.batch_size": 16}), "cpu"
     )
-    assert not changed.matches(exp.fingerprint()) and not changed.matches(exp.fingerprint(in_file_order=True))
+    assert changed.fingerprint() != exp.fingerprint()
+
+    # A sweep recorded before fingerprints ignored the order: the grid's order, as its trials are listed.
+    legacy = {"name": "unit", "scale": "cpu", "trials": dict.fromkeys(reordered_ids, {})}
+    legacy["fingerprint"] = reordered.fingerprint(reordered_ids)
+    assert legacy["fingerprint"] != exp.fingerprint()
+    assert exp.matches(legacy) and reordered.matches(legacy) and not changed.matches(legacy)
+    assert exp.matches({"fingerprint": exp.fingerprint()}) and not exp.matches(None)
+    # Its archive merges a sweep of the same file started anew (the order-free fingerprint).
+    fresh = {
+        "name": "unit",
+        "scale": "cpu",
+        "trials": dict.fromkeys(ids, {}),
+        "fingerprint": exp.fingerprint(),
+    }
+    assert _same_experiment(legacy, fresh)
+    assert not _same_experiment(legacy, {**fresh, "trials": dict.fromkeys(ids[1:], {})})
+    assert not _same_experiment(legacy, {**fresh, "scale": "full"}) and not _same_experiment(None, fresh)
 
     directory = tmp_path / "unit-cpu"
     directory.mkdir()
-    (directory / "sweep.json").write_text(json.dumps({"fingerprint": exp.fingerprint(in_file_order=True)}))
     options = SweepOptions(storage=tmp_path, resume=True)
-    _check_directory(directory, exp, options)  # resumes
-    (directory / "sweep.json").write_text(json.dumps({"fingerprint": exp.fingerprint()}))
-    _check_directory(directory, reordered, options)
-    with pytest.raises(SweepError, match="trials added or removed"):
-        _check_directory(directory, changed, options)
+    for record in (legacy, fresh):
+        (directory / "sweep.json").write_text(json.dumps(record))
+        _check_directory(directory, exp, options)  # resumes
+        _check_directory(directory, reordered, options)
+        with pytest.raises(SweepError, match="trials added or removed"):
+            _check_directory(directory, changed, options)
+    (directory / "sweep.json").write_text("null")
+    with pytest.raises(SweepError, match="the experiment changed"):
+        _check_directory(directory, exp, options)
 
 
 def test_when_rules_set_fields_for_matching_trials_only():

@@ -51,6 +51,23 @@ def _portable_file(command: str) -> str:
     return shlex.join(words)
 
 
+def _same_experiment(earlier: dict | None, sweep: dict) -> bool:
+    """Whether an archive's record and a sweep's are of one experiment: the same fingerprint, or (one
+    recorded before fingerprints ignored the trials' order) the same name, scale and trial ids, which
+    hash every setting of a trial."""
+    if not isinstance(earlier, dict):
+        return False
+    if earlier.get("fingerprint") == sweep.get("fingerprint"):
+        return True
+    keys = ("name", "scale")
+    trials = [r.get("trials") for r in (earlier, sweep)]
+    return (
+        all(isinstance(t, dict) for t in trials)
+        and set(trials[0]) == set(trials[1])
+        and all(earlier.get(k) == sweep.get(k) for k in keys)
+    )
+
+
 def _copy_text(src: Path, dst: Path, directory: Path) -> None:
     dst.parent.mkdir(parents=True, exist_ok=True)
     dst.write_text(_portable(src.read_text(), directory))
@@ -106,7 +123,7 @@ def archive_sweep(directory: Path, out: Path) -> Path:
     if target.resolve() == directory:
         raise ValueError(f"{directory} is already an archive; pass a sweep's storage directory")
     earlier = trial_files.read_json(target / "sweep.json") if target.exists() else None
-    if target.exists() and (earlier is None or earlier.get("fingerprint") != sweep["fingerprint"]):
+    if target.exists() and not _same_experiment(earlier, sweep):
         raise ValueError(
             f"{target} exists and is not an archive of this experiment ({sweep['name']}, "
             f"{sweep['scale']} scale, the same trials); archive into another --out"

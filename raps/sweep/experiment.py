@@ -108,18 +108,26 @@ class Experiment:
     def axes(self) -> list[str]:
         return list(self.grid)
 
-    def fingerprint(self, in_file_order: bool = False) -> str:
+    def fingerprint(self, order: list[str] | None = None) -> str:
         """Changes whenever the trials would, not with the order of an axis's values: what `--resume`
-        checks against the sweep it continues. `in_file_order`: as sweeps recorded it until 2026-12-24
-        (the trials in the grid's order), which `matches` also accepts."""
+        checks against the sweep it continues. `order`: the trial ids as a sweep's record lists them,
+        which gives the fingerprint as sweeps recorded it until 2026-12-24 (in the grid's order)."""
         data = [(t.id, t.overrides, [dataclasses.asdict(e) for e in t.evaluations]) for t in self.trials()]
-        if not in_file_order:
-            data.sort(key=lambda entry: entry[0])
+        rank = {tid: i for i, tid in enumerate(order or ())}
+        data.sort(
+            key=(lambda entry: (rank.get(entry[0], len(rank)), entry[0])) if order else (lambda e: e[0])
+        )
         return hashlib.sha256(json.dumps(data, default=fields.plain, sort_keys=True).encode()).hexdigest()
 
-    def matches(self, fingerprint: str | None) -> bool:
-        """Whether a sweep's recorded fingerprint is of these trials."""
-        return fingerprint in (self.fingerprint(), self.fingerprint(in_file_order=True))
+    def matches(self, record: dict | None) -> bool:
+        """Whether a sweep's record (sweep.json) is of these trials: its fingerprint, or one recorded
+        before fingerprints ignored the order, rebuilt in the order its trials are listed."""
+        if not isinstance(record, dict) or not isinstance(record.get("fingerprint"), str):
+            return False
+        if record["fingerprint"] == self.fingerprint():
+            return True
+        listed = record.get("trials")
+        return isinstance(listed, dict) and record["fingerprint"] == self.fingerprint(list(listed))
 
     def trials(self) -> list[Trial]:
         """The grid's trials, each validated (computed once)."""

@@ -108,16 +108,14 @@ def _check_directory(directory: Path, exp: Experiment, options: SweepOptions) ->
         if not (directory / "sweep.json").exists():
             raise SweepError(f"--resume: {directory} holds no sweep to continue")
         saved = trial_files.read_json(directory / "sweep.json", {})
-        if not exp.matches(saved.get("fingerprint")):
-            changed = sorted(set(saved.get("trials", {})) ^ {t.id for t in exp.trials()})
-            what = (
-                f"trials added or removed: {changed[:10]}"
-                if changed
-                else "the same trials, other evaluations"
-            )
+        saved = saved if isinstance(saved, dict) else {}
+        if not exp.matches(saved):
+            listed = saved.get("trials") if isinstance(saved.get("trials"), dict) else {}
+            changed = sorted(set(listed) ^ {t.id for t in exp.trials()})
             raise SweepError(
-                f"--resume: the experiment changed since {directory} started ({what}); restore the file (a "
-                f"copy is in {directory / 'experiment.yaml'}) or start a new sweep with another --storage"
+                f"--resume: the experiment changed since {directory} started (trials added or removed: "
+                f"{changed[:10]}); restore the file (a copy is in {directory / 'experiment.yaml'}) or "
+                "start a new sweep with another --storage"
             )
         _check_launch_directory(directory, saved, exp)
     elif exists and not options.replace:
@@ -133,16 +131,18 @@ PATH_FIELDS = ("prior", "sac.demo_plans")
 
 def _check_launch_directory(directory: Path, saved: dict, exp: Experiment) -> None:
     """A resume runs its trials where the sweep was started: from another directory a relative prior
-    path could name another prior, and the trials not yet started would train on it."""
+    path could name another prior, and the trials not finished yet would train on it."""
     relative = sorted(
         {
             str(t.overrides[name])
             for t in exp.trials()
+            if not (directory / "trials" / t.id / trial_files.DONE).exists()
             for name in PATH_FIELDS
             if t.overrides.get(name) is not None and not Path(str(t.overrides[name])).is_absolute()
         }
     )
-    started = {s.get("cwd") for s in (saved.get("trials") or {}).values() if isinstance(s, dict)}
+    listed = saved.get("trials") if isinstance(saved.get("trials"), dict) else {}
+    started = {s.get("cwd") for s in listed.values() if isinstance(s, dict) and isinstance(s.get("cwd"), str)}
     here = Path.cwd().resolve()
     elsewhere = sorted(d for d in started if d and Path(d).is_dir() and Path(d).resolve() != here)
     if relative and elsewhere:
@@ -306,8 +306,7 @@ def _write_sweep_files(directory: Path, exp: Experiment, trials: list[Trial], cl
     data = {
         "name": exp.name,
         "scale": exp.scale,
-        # A resumed sweep keeps the fingerprint it was started with (its archive was made with it).
-        "fingerprint": saved["fingerprint"] if exp.matches(saved.get("fingerprint")) else exp.fingerprint(),
+        "fingerprint": exp.fingerprint(),
         "axes": exp.axes,
         "replicates": list(exp.replicates),
         "resources": {"cpus": exp.cpus, "gpus": exp.gpus},
