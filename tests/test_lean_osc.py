@@ -77,7 +77,13 @@ def _paths(task, goals) -> list[np.ndarray]:
     return paths
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+# CI checks the two arms of the committed results, a 6-DOF one and the Jaco; `make test-slow` the other three.
+CI_ARMS = ("Panda", "XArm7", "UR5e", "Jaco")
+
+
+@pytest.mark.parametrize(
+    "robot", [r if r in CI_ARMS else pytest.param(r, marks=pytest.mark.slow) for r in ROBOTS]
+)
 def test_same_torques_and_paths_as_robosuites_controller(robot):
     theirs = RobosuiteTask("lift", seed=2, robot=robot, controller="robosuite")
     ours = RobosuiteTask("lift", seed=2, robot=robot, controller="lean")

@@ -29,7 +29,7 @@ pytest.importorskip("yaml")
 from raps.sweep.results import VOLATILE_COLUMNS  # noqa: E402
 
 # A metrics row, an evaluation and a checkpoint every 10 env steps: raw trials (horizon 10) end at 20,
-# primitive ones at 80.
+# primitive ones at 40.
 TINY_BASE = """
 base:
   algo: sac
@@ -57,7 +57,7 @@ when:
   - if: {{control: raw}}
     set: {{horizon: 10}}
   - if: {{control: primitives}}
-    set: {{total_steps: 80}}
+    set: {{total_steps: 40}}
 claims:
   - claim: primitives beat raw actions in final success
     left: {{control: primitives}}
@@ -97,8 +97,8 @@ if sys.argv[:2] == ["-m", "train"] and "--seed" in sys.argv:
 """
 
 
-# Holds the first launch of the metaworld-reach primitives seed-0 trial before it logs env step 40 (its
-# checkpoint at 30 is complete by then) and marks it in RAPS_TEST_HOLD_DIR, so that the test kills the
+# Holds the first launch of the metaworld-reach primitives seed-0 trial before it logs env step 30 (its
+# checkpoint at 20 is complete by then) and marks it in RAPS_TEST_HOLD_DIR, so that the test kills the
 # driver while the trial is certainly mid-run, however fast this machine is. Resumed launches never hold.
 HOLD_HOOK = """
 import os, sys
@@ -113,7 +113,7 @@ if argv[:2] == ["-m", "train"] and "--resume" not in argv and "--run-dir" in arg
         _append = raps.train.MetricsLog.append
 
         def append(self, row):
-            if int(row["env_steps"]) >= 40:
+            if int(row["env_steps"]) >= 30:
                 (Path(os.environ["RAPS_TEST_HOLD_DIR"]) / run.name).touch()
                 time.sleep(600)
             _append(self, row)
@@ -168,7 +168,7 @@ def test_sweep_tables_and_report_equal_the_trials_own_metrics(uninterrupted):
     for tid, spec in sweep["trials"].items():
         own = _rows(uninterrupted / "runs" / tid / "metrics.csv")
         mine = [r for r in results if r["trial_id"] == tid]
-        steps = 80 if spec["params"]["control"] == "primitives" else 20
+        steps = 40 if spec["params"]["control"] == "primitives" else 20
         assert [int(r["env_steps"]) for r in own] == list(range(10, steps + 1, 10))
         assert [{k: r[k] for k in own[0]} for r in mine] == own  # every metric, wall-clock included
         assert all(r[axis] == str(spec["params"][axis]) for r in mine for axis in ("task", "control", "seed"))
@@ -257,7 +257,7 @@ def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterr
         time.sleep(0.2)
     assert not any(_alive(p) for p in pids)
     done, interrupted = state()  # the last complete checkpoint of each interrupted trial
-    assert done and any(step < 80 for step in interrupted.values()), interrupted
+    assert done and any(step < 40 for step in interrupted.values()), interrupted
     proc = subprocess.run(
         _sweep_cmd(tiny_file, tmp_path, "--max-concurrent", "2", "--resume"),
         env=_env(),
