@@ -181,22 +181,30 @@ def test_check_env(task):
     check_env(_env(task), skip_render_check=True)
 
 
-def test_metaworld_drawer_close_scripted_20_placements():
+# Seeds 0-9 in CI, 10-19 with make test-slow: >= 18 of 20 together, as before.
+@pytest.mark.parametrize(
+    "seeds", [range(10), pytest.param(range(10, 20), marks=pytest.mark.slow)], ids=["0-9", "10-19"]
+)
+def test_metaworld_drawer_close_scripted_20_placements(seeds):
     wins = 0
-    for seed in range(20):
+    for seed in seeds:
         env = _env("metaworld-drawer-close", seed=seed)
         wins += run_skill_solution(env, "metaworld-drawer-close")[0]
         env.close()
-    assert wins >= 18, wins
+    assert wins >= 9, wins  # >= 90%
 
 
-def test_kitchen_microwave_scripted_20_seeds():
+# Seeds 0-9 in CI, 10-19 with make test-slow: >= 18 of 20 together, as before.
+@pytest.mark.parametrize(
+    "seeds", [range(10), pytest.param(range(10, 20), marks=pytest.mark.slow)], ids=["0-9", "10-19"]
+)
+def test_kitchen_microwave_scripted_20_seeds(seeds):
     env = _env("kitchen-microwave")
     wins = 0
-    for seed in range(20):
+    for seed in seeds:
         env.reset(options=start_options(seed))
         wins += run_skill_solution(env, "kitchen-microwave")[0]
-    assert wins >= 18, wins
+    assert wins >= 9, wins  # >= 90%
 
 
 def test_a_multi_task_env_counts_a_subtask_complete_at_a_probe_inside_a_dmp_decision():

@@ -139,7 +139,10 @@ def test_scripted_single_task_solutions(task):
     assert sum(success for success, _, _ in runs) >= 18  # >= 90% of 20 seeds
 
 
-@pytest.mark.parametrize("task", ["kitchen-multitask-1", "kitchen-multitask-2"])
+# multitask-2 (its other four subtasks) with make test-slow: ~25 CPU s.
+@pytest.mark.parametrize(
+    "task", ["kitchen-multitask-1", pytest.param("kitchen-multitask-2", marks=pytest.mark.slow)]
+)
 def test_scripted_multitask_solutions_reach_return_4(task):
     runs = list(_scripted_runs(task))
     assert all(used <= 15 for _, used, _ in runs)

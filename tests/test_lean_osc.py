@@ -77,8 +77,8 @@ def _paths(task, goals) -> list[np.ndarray]:
     return paths
 
 
-# CI checks the two arms of the committed results, a 6-DOF one and the Jaco; `make test-slow` the other three.
-CI_ARMS = ("Panda", "XArm7", "UR5e", "Jaco")
+# CI checks a 7-DOF and a 6-DOF arm; `make test-slow` the other five (~1 CPU minute).
+CI_ARMS = ("Panda", "UR5e")
 
 
 @pytest.mark.parametrize(

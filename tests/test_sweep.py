@@ -217,8 +217,9 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
-# The CI test of an interrupted sweep resuming (tests/test_sweep_sigterm.py's two stopped sweeps are
-# slow, `make test-slow`).
+# With tests/test_sweep_sigterm.py's two stopped sweeps, `make test-slow` (~1-2 min on 2 cores; CI keeps the
+# resume of a sweep from its archive, and `raps train`'s own resume and SIGTERM tests).
+@pytest.mark.slow
 def test_driver_killed_mid_sweep_resumes_to_the_same_results(tiny_file, uninterrupted, tmp_path):
     directory = tmp_path / "tiny-cpu"
     hook, held = tmp_path / "hook", tmp_path / "held"
