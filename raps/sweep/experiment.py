@@ -114,9 +114,7 @@ class Experiment:
         which gives the fingerprint as sweeps recorded it until 2026-12-24 (in the grid's order)."""
         data = [(t.id, t.overrides, [dataclasses.asdict(e) for e in t.evaluations]) for t in self.trials()]
         rank = {tid: i for i, tid in enumerate(order or ())}
-        data.sort(
-            key=(lambda entry: (rank.get(entry[0], len(rank)), entry[0])) if order else (lambda e: e[0])
-        )
+        data.sort(key=lambda entry: (rank.get(entry[0], len(rank)), entry[0]))  # no order: by id
         return hashlib.sha256(json.dumps(data, default=fields.plain, sort_keys=True).encode()).hexdigest()
 
     def matches(self, record: dict | None) -> bool:
