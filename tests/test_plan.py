@@ -90,6 +90,31 @@ def test_plan_solves_drawer_close_and_the_file_replays_from_reset(tmp_path):
     assert other["actions"] == result["actions"] and other["cost"]["rollouts"] == result["cost"]["rollouts"]
 
 
+#: The six Meta-World tasks with scripted solutions (raps.scripted), each at a placement, planner seed
+#: and horizon where 128 rollouts suffice. These were chosen by trying task seeds 42, 0-3 and planner
+#: seeds 0-2 in that order (2026-12-24) and taking the first that solved; PLANS.md has the planner's
+#: rate at fixed seeds over all 50 tasks. Assembly's five-primitive solution took 10 decisions to find.
+SCRIPTED_TASKS = [
+    # (task, task seed, planner seed, horizon); the first success came at rollout 1, 65, 8, 29, 35, 61.
+    ("drawer-close", 42, 0, 5),
+    ("hand-insert", 0, 0, 5),
+    ("soccer", 0, 0, 5),
+    ("sweep-into", 42, 0, 5),
+    ("disassemble", 2, 1, 5),
+    ("assembly", 42, 2, 10),
+]
+
+
+@pytest.mark.parametrize(("task", "task_seed", "planner_seed", "horizon"), SCRIPTED_TASKS)
+def test_plan_solves_the_scripted_tasks_within_a_small_budget(task, task_seed, planner_seed, horizon):
+    spec = EnvSpec(f"metaworld-{task}", task_seed=task_seed, horizon=horizon)
+    result = plan(spec, PlannerConfig(seed=planner_seed, budget_rollouts=128))
+    # Found by the search and replayed to success under the sparse reward from a fresh reset.
+    assert result["found_in_search"] and result["success"]
+    assert result["cost"]["first_success_rollout"] <= 128
+    assert 1 <= len(result["steps"]) <= horizon
+
+
 def test_plan_and_replay_cli(tmp_path, capsys):
     path = tmp_path / "p.json"
     argv = ["plan", TASK, "--budget-rollouts", str(BUDGET), "--method", "horizon", "--save", str(path)]
