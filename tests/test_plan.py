@@ -93,7 +93,7 @@ def test_plan_solves_drawer_close_and_the_file_replays_from_reset(tmp_path):
 #: The six Meta-World tasks with scripted solutions (raps.scripted), each at a placement, planner seed
 #: and horizon where 128 rollouts suffice. These were chosen by trying task seeds 42, 0-3 and planner
 #: seeds 0-2 in that order (2026-12-24) and taking the first that solved; PLANS.md has the planner's
-#: rate at fixed seeds over all 50 tasks. Assembly's five-primitive solution took 10 decisions to find.
+#: rate at fixed seeds over all 50 tasks. Assembly (scripted in 5 primitives) was found only with 10.
 SCRIPTED_TASKS = [
     # (task, task seed, planner seed, horizon); the first success came at rollout 1, 65, 8, 29, 35, 61.
     ("drawer-close", 42, 0, 5),
