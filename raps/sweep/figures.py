@@ -640,7 +640,7 @@ def plot_task_counts(
 
     tasks.sort(key=rank)
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(max(8.0, 0.28 * len(tasks) * max(1, len(arms))), 4.6))
+    fig, ax = plt.subplots(figsize=(max(8.0, 0.28 * len(tasks) * max(1, len(arms))), 5.6))
     width = 0.8 / max(1, len(arms))
     x = np.arange(len(tasks))
     for j, arm in enumerate(arms):
@@ -663,8 +663,9 @@ def plot_task_counts(
     ax.set_xticklabels([t.split("-", 1)[-1] for t in tasks], rotation=80, fontsize=6)
     ax.set_xlim(-0.6, len(tasks) - 0.4)
     ax.set_ylim(0, 1.15)
-    ax.set_ylabel("late success (bars); share of runs with progress (light)")
-    ax.legend(fontsize=7, loc="upper right")
-    title = f"{sweep['name']} ({sweep['scale']}): per task, sorted (solved: late success >= 0.8; progress: "
-    title += "a success after the first update)"
+    ax.set_ylabel("late success (bars);\nshare of runs with progress (light)")
+    # Below the task names, not over the plot: the markers above the bars run the whole width.
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.42), ncol=2, frameon=False)
+    title = f"{sweep['name']} ({sweep['scale']}): per task, sorted\n"
+    title += "solved: late success >= 0.8; progress: a success after the first update"
     return _save(plt, fig, out / "tasks.png", title)
