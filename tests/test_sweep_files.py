@@ -290,7 +290,7 @@ def test_an_experiment_file_expands_into_valid_trials_with_a_cost():
 
     exp = load(Path(__file__).resolve().parents[1] / "experiments" / "metaworld-six.yaml", "cpu")
     text = dry_run_text(exp, concurrency=2)
-    assert len(exp.trials()) == 36 and "23 steps/s: docs/results/metaworld-50" in text
+    assert len(exp.trials()) == 36 and "19 steps/s: docs/results/metaworld-50" in text
     assert "9.0 trial-hours" in text and "or 15 CPU min" in text  # 36 runs of 15 CPU minutes
 
 

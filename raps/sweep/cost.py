@@ -23,13 +23,13 @@ BENCH = "docs/benchmarks.md"
 #: (suite, algo, control, obs) -> measured (or derived, as stated) env steps per second of one trial.
 RATES: dict[tuple[str, str, str, str], Rate] = {
     ("metaworld", "sac", "primitives", "state"): Rate(
-        23.0,
-        "docs/results/metaworld-50 (2026-12-22, git history): 10 time-budgeted SAC trials, sparse "
-        "reward, evaluations included: 12,625-15,195 env steps in 10 CPU min (AMD family 25; a family 23 "
-        "VM did about half)",
+        19.0,
+        "docs/results/metaworld-50 (2026-12-24): 6 env-step-budgeted SAC trials, sparse reward, 10 "
+        "evaluations included: 14,000 env steps in 677-771 CPU s, 18.2-20.7 a CPU second (AMD family "
+        "25; a family 23 VM did about half)",
     ),
     ("metaworld", "sac", "raw", "state"): Rate(
-        35.0, "same trials: 20,000-22,000 raw env steps in 10 CPU min"
+        29.0, "same sweep, 6 raw trials: 21,000 env steps in 707-743 CPU s, 28.3-29.7 a CPU second"
     ),
     ("kitchen", "sac", "primitives", "state"): Rate(
         19.0,
