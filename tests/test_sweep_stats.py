@@ -299,14 +299,24 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert r_close.holds == "inconclusive", r_close
     # Seeded: the same statistic twice.
     assert evaluate_claims([more], list(grid), grid, close)[0].statistic == r_close.statistic
-    # A sweep in progress: undecided until every task of the grid has finished runs on both sides.
-    (partial,) = evaluate_claims([more], list(grid), grid, [r for r in records if r.params["task"] < "t30"])
-    assert partial.holds == "inconclusive" and "10 of 40 tasks lack finished runs" in partial.statistic
-    raw_only = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
-    assert evaluate_claims([more], list(grid), grid, raw_only)[0].holds == "inconclusive"
-    # A later stage (more seeds on some tasks) still running: every task has runs, but not all its trials.
+    # A sweep in progress (its records hold every trial, those not run yet as pending): undecided
+    # until every task of the grid has finished runs on both sides.
     import dataclasses
 
+    def pending_where(keep) -> list:
+        return [r if keep(r) else dataclasses.replace(r, status="pending", rows=[]) for r in records]
+
+    (partial,) = evaluate_claims([more], list(grid), grid, pending_where(lambda r: r.params["task"] < "t30"))
+    assert partial.holds == "inconclusive" and "10 of 40 tasks lack finished runs" in partial.statistic
+    raw_only = pending_where(lambda r: r.params["control"] == "raw" or r.params["task"] != "t00")
+    assert evaluate_claims([more], list(grid), grid, raw_only)[0].holds == "inconclusive"
+    # An arm that the sweep runs on some tasks only is compared on those: 30 tasks, decided.
+    (subset,) = evaluate_claims([more], list(grid), grid, [r for r in records if r.params["task"] < "t30"])
+    assert subset.holds == "holds" and "difference over 30 tasks" in subset.statistic, subset
+    assert subset.runs == "30 vs 30 (30 tasks)"
+    one_side = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
+    assert "over 39 tasks" in evaluate_claims([more], list(grid), grid, one_side)[0].statistic
+    # A later stage (more seeds on some tasks) still running: every task has runs, but not all its trials.
     staged = records + [
         dataclasses.replace(r, id=r.id + "-s1", params={**r.params, "seed": 1}, status="pending", rows=[])
         for r in records

@@ -25,14 +25,14 @@ threshold (time to it: inf) is not tested. A grid axis with several values that 
 neither side (algo, under a claim about control) is compared value by value: each value's trials are
 a cell of their own, never more runs of one cell.
 
-Claims about how many tasks (`across: task`, the 50-task figure's "solve or make progress on N
-tasks"): each task's value is the mean of its runs' metric (for the 0/1 metrics progress and solved,
-the share of its runs that did) over the seeds every task has (a later stage's seeds on the tasks
-its first seed chose would bias the mean over tasks; they count in the claims per task), the statistic
-is the mean over tasks (left minus right for two sides, paired by task) with a 95% percentile
-bootstrap interval that resamples the tasks: the tasks are the sample, so a task with one run counts
-as one task (`holds` and MIN_RUNS do not apply); decided against the number on the right, or 0 for
-two sides.
+Claims about how many tasks (`across: task`, the 50-task figure's "solve or make progress on N tasks",
+over the tasks where the sweep runs every side): each task's value is the mean of its runs' metric (for
+the 0/1 metrics progress and solved, the share of its runs that did) over the seeds every task has (a
+later stage's seeds on the tasks its first seed chose would bias the mean over tasks; they count in the
+claims per task), the statistic is the mean over tasks (left minus right for two sides, paired by task)
+with a 95% percentile bootstrap interval that resamples the tasks: the tasks are the sample, so a task
+with one run counts as one task (`holds` and MIN_RUNS do not apply); decided against the number on the
+right, or 0 for two sides.
 
 Metrics (per trial, see `raps.sweep.results.trial_metrics`): late_success (mean eval success over the
 last fifth of the budget), held (share of those evaluations at >= 0.5), trained_best_success (the best
@@ -369,7 +369,7 @@ def evaluate_claims(
     for claim in claims:
         metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
         if "across" in claim:
-            tasks = [param_text(fields.plain(v)) for v in grid.get("task", [])]
+            tasks = _tasks_of_sides(claim, grid, records)
             waiting = [r.params for r in records if r.status in ("pending", "unfinished")]
             trials = [(r.params, metrics[r.id]) for r in done]
             out.append(_across_tasks(claim, trials, tasks, waiting, replicates))
@@ -507,15 +507,30 @@ def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
     return kept, note
 
 
+def _tasks_of_sides(claim: dict, grid: dict, records) -> list[str]:
+    """The grid's tasks on which the sweep has trials (in any state) of every side of a claim: an arm
+    that an extra grid runs on some tasks only (e.g. demonstrations where the planner found a plan) is
+    compared with the others on those, and is not waited for on the rest."""
+    from raps.sweep.results import param_text
+
+    sides = [s for s in (claim["left"], claim["right"]) if isinstance(s, dict)]
+    planned = [
+        {param_text(r.params.get("task")) for r in records if _side_matches(s, r.params)} for s in sides
+    ]
+    tasks = [param_text(fields.plain(v)) for v in grid.get("task", [])]
+    return [t for t in tasks if all(t in p for p in planned)]
+
+
 def _across_tasks(
     claim: dict, trials, grid_tasks: list[str], waiting: list[dict] = (), replicates=("seed",)
 ) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
     (left minus right, paired by task, for two sides), its interval from resampling the tasks, over the
-    replicates (seeds) every task has (`_common_replicates`). Decided only once every task of the grid
-    has finished runs on each side and no trial of a side is still to run (`waiting`: the params of the
-    pending and unfinished trials; a sweep's later stage adds runs to tasks that have some). Until then
-    the statistic is of the runs so far, the verdict inconclusive."""
+    replicates (seeds) every task has (`_common_replicates`). Decided only once every task of `grid_tasks`
+    (those with trials of every side, `_tasks_of_sides`) has finished runs on each side and no trial of a
+    side is still to run (`waiting`: the params of the pending and unfinished trials; a sweep's later
+    stage adds runs to tasks that have some). Until then the statistic is of the runs so far, the verdict
+    inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
     trials, common_note = _common_replicates(claim, trials, replicates)
     left, _ = _values(claim["left"], metric, trials, {})

@@ -1,0 +1,141 @@
+"""scripts/demos_arm.py: the demonstrations arm's experiment file of a many-task sweep, from its sweep (a
+hand-written sweep directory of a small experiment at the committed plans' placement)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("yaml")
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import demos_arm  # noqa: E402
+
+from raps.sweep import fields  # noqa: E402
+from raps.sweep.archive import reusable_trials  # noqa: E402
+from raps.sweep.experiment import load  # noqa: E402
+
+PLANS = ROOT / "docs" / "results" / "metaworld-50" / "plans"
+# basketball: its committed plan at this placement takes 10 decisions, more than the horizon (5).
+EXPERIMENT = """\
+name: unit-demos
+base: {algo: sac, obs: state, reward: sparse, task_seed: 42, sac.batch_size: 16}
+grid:
+  task: [metaworld-drawer-close, metaworld-reach, metaworld-basketball]
+  control: [primitives, raw]
+claims:
+  - claim: Primitives make progress on more tasks
+    metric: progress
+    left: {control: primitives}
+    op: ">"
+    right: {control: raw}
+    across: task
+scales:
+  cpu:
+    base: {eval_count: 2}
+    grid:
+      seed: [0]
+    when:
+      - if: {control: primitives}
+        set: {total_steps: 20}
+      - if: {control: raw}
+        set: {total_steps: 40}
+"""
+#: The runs whose late evaluations all succeeded (solved).
+SOLVED = {("metaworld-drawer-close", "primitives"), ("metaworld-reach", "raw")}
+
+
+def _sweep(tmp_path: Path, unfinished: tuple = ()) -> tuple[Path, Path]:
+    """The experiment file and a sweep directory of it, every trial done but `unfinished` ones."""
+    path = tmp_path / "unit-demos.yaml"
+    path.write_text(EXPERIMENT)
+    exp = load(path, "cpu")
+    directory = tmp_path / "sweeps" / "unit-demos-cpu"
+    trials = {}
+    for t in exp.trials():
+        trials[t.id] = {"params": t.params, "argv": t.argv}
+        run, state = directory / "runs" / t.id, directory / "trials" / t.id
+        run.mkdir(parents=True)
+        state.mkdir(parents=True)
+        success = 1.0 if (t.params["task"], t.params["control"]) in SOLVED else 0.0
+        last = t.overrides["total_steps"]
+        with open(run / "metrics.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["env_steps", "updates", "eval_success", "eval_return"])
+            writer.writeheader()
+            writer.writerow({"env_steps": last // 2, "updates": 0, "eval_success": 0.0, "eval_return": 0.0})
+            writer.writerow(
+                {"env_steps": last, "updates": 5, "eval_success": success, "eval_return": success}
+            )
+        (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n"}]}))
+        if (t.params["task"], t.params["control"]) not in unfinished:
+            (state / "done.json").write_text(json.dumps({"evaluations": {}}))
+    sweep = {"name": exp.name, "scale": "cpu", "axes": exp.axes, "fingerprint": exp.fingerprint()}
+    (directory / "sweep.json").write_text(json.dumps({**sweep, "replicates": ["seed"], "trials": trials}))
+    return path, directory
+
+
+def _argv(sweep: Path, path: Path, out: Path, *more: str) -> list[str]:
+    return [str(sweep), str(path), "--plans", str(PLANS), "--out", str(out), *more]
+
+
+def test_the_arm_runs_where_a_plan_exists_and_plain_rl_did_not_solve(tmp_path, capsys):
+    path, sweep = _sweep(tmp_path)
+    out = tmp_path / "demos.yaml"
+    assert demos_arm.main(_argv(sweep, path, out)) == 0
+    printed = capsys.readouterr().out
+    assert "left out metaworld-drawer-close: plain RL solved it (1 of 1 runs)" in printed
+    assert "left out metaworld-basketball: no plan within the horizon" in printed
+    source, written = load(path, "cpu"), load(out, "cpu")
+    assert written.name == "unit-demos-demos"
+    rl = [t for t in written.trials() if t.params["variant"] == "rl"]
+    demos = [t for t in written.trials() if t.params["variant"] == "plan-demos"]
+    # The source's trials unchanged in what they train (so --reuse takes them), then the one new trial.
+    assert [fields.build_config(t.overrides) for t in rl] == [
+        fields.build_config(t.overrides) for t in source.trials()
+    ]
+    assert [(t.params["task"], t.params["control"], t.params["seed"]) for t in demos] == [
+        ("metaworld-reach", "primitives", 0)
+    ]
+    (demo,) = demos
+    assert demo.overrides["sac.demos"] == 20 and demo.overrides["sac.bc_steps"] == 2000
+    assert demo.overrides["sac.self_imitation"] == 5.0 and demo.overrides["total_steps"] == 20
+    assert Path(demo.overrides["sac.demo_plans"]) == PLANS
+    found = reusable_trials(written.trials(), [sweep])
+    assert sorted(found) == sorted(t.id for t in rl)
+    # Every claim now picks plain RL, and one claim compares the arms on the arm's tasks.
+    claims = written.claims
+    assert all(c["left"]["variant"] == "rl" and c["right"]["variant"] == "rl" for c in claims[:-1])
+    assert claims[-1]["left"] == {"control": "primitives", "variant": "plan-demos"}
+    assert claims[-1]["metric"] == "solved" and claims[-1]["across"] == "task"
+    assert out.read_text().startswith("# Written by scripts/demos_arm.py from")
+
+
+def test_the_script_refuses_what_it_cannot_do(tmp_path):
+    path, sweep = _sweep(tmp_path, unfinished=(("metaworld-reach", "primitives"),))
+    out = tmp_path / "demos.yaml"
+    with pytest.raises(SystemExit, match="no finished run over primitives of metaworld-reach"):
+        demos_arm.main(_argv(sweep, path, out))
+    # --partial: reach has no finished run, so nothing is left to add.
+    assert demos_arm.main(_argv(sweep, path, out, "--partial")) == 1 and not out.exists()
+    (tmp_path / "done").mkdir()
+    path, sweep = _sweep(tmp_path / "done")
+    with pytest.raises(SystemExit, match="--seeds must be distinct seeds of the grid's own"):
+        demos_arm.main(_argv(sweep, path, out, "--seeds", "3"))
+    out.write_text("mine\n")
+    with pytest.raises(SystemExit, match="exists; pass --force"):
+        demos_arm.main(_argv(sweep, path, out))
+    assert out.read_text() == "mine\n"
+    assert demos_arm.main(_argv(sweep, path, out, "--force")) == 0
+    # Its own output has variants already: not a source.
+    with pytest.raises(SystemExit, match="not of 'unit-demos-demos'|already has variants"):
+        demos_arm.main(_argv(sweep, out, tmp_path / "again.yaml"))
+    with pytest.raises(SystemExit, match="not a directory of plan files"):
+        demos_arm.main(
+            [str(sweep), str(path), "--plans", str(tmp_path / "none"), "--out", str(tmp_path / "x")]
+        )
