@@ -316,6 +316,10 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert subset.runs == "30 vs 30 (30 tasks)"
     one_side = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
     assert "over 39 tasks" in evaluate_claims([more], list(grid), grid, one_side)[0].statistic
+    # ... and not waited for where only the other side runs.
+    raw_waits = one_side + [dataclasses.replace(records[1], id="raw-more", status="pending", rows=[])]
+    assert records[1].params == {"task": "t00", "control": "raw", "seed": 0}
+    assert evaluate_claims([more], list(grid), grid, raw_waits)[0].holds == "holds"
     # A later stage (more seeds on some tasks) still running: every task has runs, but not all its trials.
     staged = records + [
         dataclasses.replace(r, id=r.id + "-s1", params={**r.params, "seed": 1}, status="pending", rows=[])

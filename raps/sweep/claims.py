@@ -552,7 +552,14 @@ def _across_tasks(
     n = len(tasks)
     statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}{common_note}"
     missing = [t for t in grid_tasks if t not in tasks]
-    to_run = [p for p in waiting if _side_matches(claim["left"], p) or _side_matches(claim["right"], p)]
+    from raps.sweep.results import param_text
+
+    to_run = [
+        p
+        for p in waiting
+        if param_text(p.get("task")) in grid_tasks
+        and (_side_matches(claim["left"], p) or _side_matches(claim["right"], p))
+    ]
     if missing and verdict != INCONCLUSIVE:
         verdict = INCONCLUSIVE
         statistic += f" (so far: {len(missing)} of {len(grid_tasks)} tasks lack finished runs on a side)"
