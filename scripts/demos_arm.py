@@ -8,8 +8,10 @@ horizon and plain RL over primitives did not solve (not every finished run of th
 success >= 0.8). This writes that experiment file from the sweep's own file (stage 1's or stage 2's):
 the same trials under a new `variant` axis (`rl`, which sets nothing, so `--reuse` takes the finished
 ones), an extra grid of the `plan-demos` variant on the chosen tasks and seeds, every claim pinned to
-`variant: rl` (as it was meant), and one more claim across those tasks, demonstrations against plain
-RL, solved:
+`variant: rl` (as it was meant), and, at the scale, one more claim across the arm's tasks: that it
+solves some of them (against 0, not against plain RL's runs: those chose the tasks by failing on them,
+so a comparison with them would favour the new arm by construction; the report still lists both per
+task):
 
     python scripts/demos_arm.py docs/results/metaworld-50/sweep experiments/metaworld-50.yaml \\
         --plans docs/results/metaworld-50/plans --out experiments/metaworld-50-demos.yaml
@@ -21,8 +23,9 @@ from none, dial-turn's and drawer-open's from 1, button-press's and coffee-butto
 measures is whether RL over primitives turns one start's solution into a policy.
 
 The written file is YAML dumped from the parsed one: the source file's comments are not kept (a header
-says where it came from). It refuses while a task has no finished run over primitives (the choice
-would be premature) unless `--partial`, and never writes over an existing file unless `--force`."""
+says where it came from). It refuses while a task has no finished run over primitives or a primitive
+trial is still to run (the choice would be premature) unless `--partial`, and never writes over an
+existing file unless `--force`."""
 
 from __future__ import annotations
 
@@ -41,8 +44,9 @@ RL, DEMOS = "rl", "plan-demos"
 PRIMITIVES = "primitives"
 
 
-def solved_by_task(sweep_dir: Path, experiment) -> dict[str, list[float]]:
-    """task -> the finished primitive runs' `solved` (0/1), from a sweep of `experiment` (checked)."""
+def solved_by_task(sweep_dir: Path, experiment) -> tuple[dict[str, list[float]], list[str]]:
+    """(task -> the finished primitive runs' `solved` (0/1), the primitive trials not finished yet), from
+    a sweep of `experiment` (checked)."""
     sweep, records = load_records(sweep_dir)
     if (sweep.get("name"), sweep.get("scale")) != (experiment.name, experiment.scale):
         raise SystemExit(
@@ -52,10 +56,15 @@ def solved_by_task(sweep_dir: Path, experiment) -> dict[str, list[float]]:
     if not experiment.matches(sweep):
         raise SystemExit(f"{sweep_dir}: its trials are not this file's (the experiment changed since it ran)")
     out: dict[str, list[float]] = {}
+    waiting = []
     for record in records:
-        if record.status == "done" and param_text(record.params.get("control")) == PRIMITIVES:
+        if param_text(record.params.get("control")) != PRIMITIVES:
+            continue
+        if record.status == "done":
             out.setdefault(record.params["task"], []).append(trial_metrics(record).get("solved", 0.0))
-    return out
+        elif record.status in ("pending", "unfinished"):
+            waiting.append(record.id)
+    return out, waiting
 
 
 def demo_settings(plans: Path, episodes: int, bc_steps: int, self_imitation: float) -> dict:
@@ -67,21 +76,22 @@ def demo_settings(plans: Path, episodes: int, bc_steps: int, self_imitation: flo
     }
 
 
-def has_plan(overrides: dict, settings: dict) -> bool:
-    """Whether `sac.demo_plans` holds a plan for this trial's task and placement within its horizon."""
+def missing_plan(overrides: dict, settings: dict) -> str:
+    """Why `sac.demo_plans` has no plan for this trial's task and placement within its horizon ("" if it
+    has one)."""
     from raps.agents.sb3.options import demonstration_plans
     from raps.train import derive
 
     cfg = fields.build_config({**overrides, **settings})
     try:
         demonstration_plans(cfg, derive(cfg).horizon)
-    except ValueError:
-        return False
-    return True
+    except ValueError as e:
+        return str(e)
+    return ""
 
 
 def chosen_tasks(
-    experiment, solved: dict, settings: dict, seeds: list[int], partial: bool
+    experiment, solved: dict, waiting: list[str], settings: dict, seeds: list[int], partial: bool
 ) -> tuple[list, list]:
     """(tasks for the arm, tasks left out with why): a plan within the horizon, not solved by every run."""
     tasks = [t for t in experiment.grid["task"]]
@@ -91,6 +101,11 @@ def chosen_tasks(
         raise SystemExit(
             f"the sweep has no finished run over primitives of {shown}; finish it first (or pass --partial "
             "to choose from the runs so far)"
+        )
+    if waiting and not partial:
+        raise SystemExit(
+            f"the sweep has {len(waiting)} primitive trials still to finish (e.g. {waiting[0]}): a task's "
+            "later seeds could still solve it; finish it first (or pass --partial)"
         )
     trial_of = {
         (t.params["task"], t.params.get("seed")): t
@@ -104,8 +119,10 @@ def chosen_tasks(
             left_out.append((task, "no finished run yet"))
         elif all(v > 0 for v in runs):
             left_out.append((task, f"plain RL solved it ({len(runs)} of {len(runs)} runs)"))
-        elif not all(has_plan(trial_of[(task, s)].overrides, settings) for s in seeds):
-            left_out.append((task, "no plan within the horizon at its placement"))
+        elif why := next(
+            (w for s in seeds if (w := missing_plan(trial_of[(task, s)].overrides, settings))), ""
+        ):
+            left_out.append((task, why))
         else:
             chosen.append(task)
     return chosen, left_out
@@ -151,18 +168,38 @@ def demos_data(raw: dict, name: str, scale: str, settings: dict, tasks: list[str
     at.setdefault("extra_grids", []).append(
         {"variant": [DEMOS], "control": [PRIMITIVES], "task": list(tasks), "seed": list(seeds)}
     )
-    out.setdefault("claims", []).append(
+    # Against 0, not against plain RL's runs: the tasks were chosen because those runs did not solve
+    # them, so a comparison with the same runs would favour the new arm by construction.
+    at.setdefault("claims", []).append(
         {
-            "claim": "The planner's solutions as demonstrations let RL over primitives solve tasks it did "
-            "not solve without them (the tasks with a plan that plain RL did not solve)",
+            "claim": "With the planner's solutions as demonstrations, RL over primitives solves some of the "
+            "tasks that plain RL over primitives did not (the tasks it was run on)",
             "metric": "solved",
             "left": {"control": PRIMITIVES, "variant": DEMOS},
             "op": ">",
-            "right": {"control": PRIMITIVES, "variant": RL},
+            "right": 0,
             "across": "task",
         }
     )
     return out
+
+
+def new_trials(text: str, data: dict, source, scale: str, out: Path) -> int:
+    """How many trials the file adds to the source's at `scale`, once it parses at every scale and holds
+    the source's trials unchanged there (else SystemExit: nothing is written)."""
+    try:
+        parsed = {
+            s: parse(yaml.safe_load(text), s, source=text, where=f"{out} at the {s} scale")
+            for s in data["scales"]
+        }
+    except ValueError as e:
+        raise SystemExit(f"the demonstrations file would not parse: {e}") from None
+    same = [t for t in parsed[scale].trials() if t.params.get("variant") == RL]
+    if [fields.build_config(t.overrides) for t in same] != [
+        fields.build_config(t.overrides) for t in source.trials()
+    ]:
+        raise SystemExit("the file's rl trials would not be the source's: nothing written")
+    return len(parsed[scale].trials()) - len(same)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -187,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     for axis in ("task", "seed", "control"):
         if axis not in source.grid:
             raise SystemExit(f"{args.experiment}: needs the grid axes task, seed and control")
+    if source.variants or "variant" in source.grid:
+        raise SystemExit(
+            f"{args.experiment} already has variants: give the sweep's own file (arms on `control`)"
+        )
     if PRIMITIVES not in [param_text(c) for c in source.grid["control"]]:
         raise SystemExit(f"{args.experiment}: no {PRIMITIVES!r} arm on the control axis")
     # The seeds every task has: the claim compares the arms on them (raps.sweep.claims).
@@ -197,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.plans.is_dir():
         raise SystemExit(f"--plans {args.plans}: not a directory of plan files")
     settings = demo_settings(args.plans, args.demos, args.bc_steps, args.self_imitation)
-    solved = solved_by_task(args.sweep, source)
-    tasks, left_out = chosen_tasks(source, solved, settings, args.seeds, args.partial)
+    solved, waiting = solved_by_task(args.sweep, source)
+    tasks, left_out = chosen_tasks(source, solved, waiting, settings, args.seeds, args.partial)
     if not tasks:
         print("no task has a plan that plain RL did not solve: nothing to add")
         return 1
@@ -213,15 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         "# solve. The source file's comments say what its settings are for.\n"
     )
     text = header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=110)
-    try:  # the file must parse, and hold the source's trials with the same configs, before it is written
-        written = parse(yaml.safe_load(text), args.scale, source=text, where=str(args.out))
-    except ValueError as e:
-        raise SystemExit(f"the demonstrations file would not parse: {e}") from None
-    configs = [fields.build_config(t.overrides) for t in source.trials()]
-    same = [t for t in written.trials() if t.params.get("variant") == RL]
-    if [fields.build_config(t.overrides) for t in same] != configs:
-        raise SystemExit("the file's rl trials would not be the source's: nothing written")
-    added = len(written.trials()) - len(same)
+    added = new_trials(text, data, source, args.scale, args.out)
     args.out.write_text(text)
     print(f"{args.out}: {len(tasks)} tasks x {len(args.seeds)} seeds: {added} new trials ({DEMOS})")
     print("tasks: " + ", ".join(tasks))

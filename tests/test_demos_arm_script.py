@@ -22,7 +22,7 @@ from raps.sweep.archive import reusable_trials  # noqa: E402
 from raps.sweep.experiment import load  # noqa: E402
 
 PLANS = ROOT / "docs" / "results" / "metaworld-50" / "plans"
-# basketball: its committed plan at this placement takes 10 decisions, more than the horizon (5).
+# basketball: its committed plan at this placement takes 9 decisions, more than the horizon (5).
 EXPERIMENT = """\
 name: unit-demos
 base: {algo: sac, obs: state, reward: sparse, task_seed: 42, sac.batch_size: 16}
@@ -46,6 +46,10 @@ scales:
         set: {total_steps: 20}
       - if: {control: raw}
         set: {total_steps: 40}
+  full:
+    base: {algo: dreamer, obs: pixels, total_steps: 100}
+    grid:
+      seed: [0, 1]
 """
 #: The runs whose late evaluations all succeeded (solved).
 SOLVED = {("metaworld-drawer-close", "primitives"), ("metaworld-reach", "raw")}
@@ -90,7 +94,8 @@ def test_the_arm_runs_where_a_plan_exists_and_plain_rl_did_not_solve(tmp_path, c
     assert demos_arm.main(_argv(sweep, path, out)) == 0
     printed = capsys.readouterr().out
     assert "left out metaworld-drawer-close: plain RL solved it (1 of 1 runs)" in printed
-    assert "left out metaworld-basketball: no plan within the horizon" in printed
+    assert "left out metaworld-basketball: sac.demo_plans: no successful plan in" in printed
+    assert "its plans there take [9] decisions, more than the horizon 5" in printed
     source, written = load(path, "cpu"), load(out, "cpu")
     assert written.name == "unit-demos-demos"
     rl = [t for t in written.trials() if t.params["variant"] == "rl"]
@@ -108,12 +113,16 @@ def test_the_arm_runs_where_a_plan_exists_and_plain_rl_did_not_solve(tmp_path, c
     assert Path(demo.overrides["sac.demo_plans"]) == PLANS
     found = reusable_trials(written.trials(), [sweep])
     assert sorted(found) == sorted(t.id for t in rl)
-    # Every claim now picks plain RL, and one claim compares the arms on the arm's tasks.
+    # Every claim now picks plain RL, and one claim at the scale is about the arm's tasks (against 0).
     claims = written.claims
     assert all(c["left"]["variant"] == "rl" and c["right"]["variant"] == "rl" for c in claims[:-1])
     assert claims[-1]["left"] == {"control": "primitives", "variant": "plan-demos"}
-    assert claims[-1]["metric"] == "solved" and claims[-1]["across"] == "task"
+    assert claims[-1]["right"] == 0 and claims[-1]["metric"] == "solved" and claims[-1]["across"] == "task"
     assert out.read_text().startswith("# Written by scripts/demos_arm.py from")
+    # The other scale still loads: the same trials as the source's there, no arm.
+    full = load(out, "full")
+    assert [t.params["variant"] for t in full.trials()] == ["rl"] * len(load(path, "full").trials())
+    assert [c["left"]["variant"] for c in full.claims] == ["rl"]
 
 
 def test_the_script_refuses_what_it_cannot_do(tmp_path):
@@ -123,6 +132,23 @@ def test_the_script_refuses_what_it_cannot_do(tmp_path):
         demos_arm.main(_argv(sweep, path, out))
     # --partial: reach has no finished run, so nothing is left to add.
     assert demos_arm.main(_argv(sweep, path, out, "--partial")) == 1 and not out.exists()
+    # A later seed still to run: a task with one finished run is not chosen on it without --partial.
+    (tmp_path / "seeds").mkdir()
+    path, sweep = _sweep(tmp_path / "seeds")
+    path.write_text(EXPERIMENT.replace("      seed: [0]", "      seed: [0, 1]"))
+    exp = load(path, "cpu")
+    data = json.loads((sweep / "sweep.json").read_text())
+    data["fingerprint"] = exp.fingerprint()
+    for t in exp.trials():
+        data["trials"].setdefault(t.id, {"params": t.params, "argv": t.argv})
+    (sweep / "sweep.json").write_text(json.dumps(data))
+    with pytest.raises(SystemExit, match="primitive trials still to finish"):
+        demos_arm.main(_argv(sweep, path, out))
+    assert demos_arm.main(_argv(sweep, path, out, "--partial")) == 0
+    assert [t.params["task"] for t in load(out, "cpu").trials() if t.params["variant"] == "plan-demos"] == [
+        "metaworld-reach"
+    ]
+    out.unlink()
     (tmp_path / "done").mkdir()
     path, sweep = _sweep(tmp_path / "done")
     with pytest.raises(SystemExit, match="--seeds must be distinct seeds of the grid's own"):
@@ -132,9 +158,11 @@ def test_the_script_refuses_what_it_cannot_do(tmp_path):
         demos_arm.main(_argv(sweep, path, out))
     assert out.read_text() == "mine\n"
     assert demos_arm.main(_argv(sweep, path, out, "--force")) == 0
-    # Its own output has variants already: not a source.
-    with pytest.raises(SystemExit, match="not of 'unit-demos-demos'|already has variants"):
-        demos_arm.main(_argv(sweep, out, tmp_path / "again.yaml"))
+    # Its own output has variants already: not a source (under the source's name, to pass the name check).
+    again = tmp_path / "again.yaml"
+    again.write_text(out.read_text().replace("name: unit-demos-demos", "name: unit-demos"))
+    with pytest.raises(SystemExit, match="already has variants"):
+        demos_arm.main(_argv(sweep, again, tmp_path / "again-out.yaml"))
     with pytest.raises(SystemExit, match="not a directory of plan files"):
         demos_arm.main(
             [str(sweep), str(path), "--plans", str(tmp_path / "none"), "--out", str(tmp_path / "x")]

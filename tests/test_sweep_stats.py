@@ -312,7 +312,8 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert evaluate_claims([more], list(grid), grid, raw_only)[0].holds == "inconclusive"
     # An arm that the sweep runs on some tasks only is compared on those: 30 tasks, decided.
     (subset,) = evaluate_claims([more], list(grid), grid, [r for r in records if r.params["task"] < "t30"])
-    assert subset.holds == "holds" and "difference over 30 tasks" in subset.statistic, subset
+    assert subset.holds == "holds", subset
+    assert "difference over 30 tasks (of the grid's 40: those with trials of every side)" in subset.statistic
     assert subset.runs == "30 vs 30 (30 tasks)"
     one_side = [r for r in records if r.params["control"] == "raw" or r.params["task"] != "t00"]
     assert "over 39 tasks" in evaluate_claims([more], list(grid), grid, one_side)[0].statistic

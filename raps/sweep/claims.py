@@ -357,8 +357,10 @@ def evaluate_claims(
     late_fraction: float | None = None,
     replicates: tuple[str, ...] = ("seed",),
 ) -> list[ClaimResult]:
-    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord);
-    `replicates`: the experiment's replicate axes (claims across tasks use the values all tasks have)."""
+    """Each claim against the finished trials of a sweep (`records`: raps.sweep.results.TrialRecord, one
+    for every trial of the sweep, pending ones too: a claim across tasks compares its sides on the tasks
+    where some record is of every side, `_tasks_of_sides`); `replicates`: the experiment's replicate axes
+    (claims across tasks use the values all tasks have)."""
     from raps.sweep.results import LATE_FRACTION, param_text, trial_metrics
 
     fraction = LATE_FRACTION if late_fraction is None else late_fraction
@@ -372,7 +374,7 @@ def evaluate_claims(
             tasks = _tasks_of_sides(claim, grid, records)
             waiting = [r.params for r in records if r.status in ("pending", "unfinished")]
             trials = [(r.params, metrics[r.id]) for r in done]
-            out.append(_across_tasks(claim, trials, tasks, waiting, replicates))
+            out.append(_across_tasks(claim, trials, tasks, waiting, replicates, len(grid.get("task", []))))
             continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
@@ -522,7 +524,12 @@ def _tasks_of_sides(claim: dict, grid: dict, records) -> list[str]:
 
 
 def _across_tasks(
-    claim: dict, trials, grid_tasks: list[str], waiting: list[dict] = (), replicates=("seed",)
+    claim: dict,
+    trials,
+    grid_tasks: list[str],
+    waiting: list[dict] = (),
+    replicates=("seed",),
+    of_tasks: int | None = None,
 ) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
     (left minus right, paired by task, for two sides), its interval from resampling the tasks, over the
@@ -550,7 +557,12 @@ def _across_tasks(
     iv = stats.task_interval(values, stats.seed_of(claim["claim"], "across"))
     verdict = _decide(iv.low, iv.high, op, target, claim.get("tolerance", 0.1))
     n = len(tasks)
-    statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks {iv.text()}{common_note}"
+    subset = (
+        f" (of the grid's {of_tasks}: those with trials of every side)"
+        if (of_tasks or 0) > len(grid_tasks)
+        else ""
+    )
+    statistic = f"{'difference' if two_sides else 'mean'} over {n} tasks{subset} {iv.text()}{common_note}"
     missing = [t for t in grid_tasks if t not in tasks]
     from raps.sweep.results import param_text
 

@@ -330,7 +330,9 @@ ACROSS_NOTE = (
     "mean of their metric) among the seeds every task has (seeds added later to the tasks a first seed "
     "chose count in the claims per task, not here: they would bias the mean over tasks), the statistic "
     "the mean over tasks (left minus right, paired by task), and its "
-    "interval resamples the tasks (a percentile bootstrap, seeded); a task with one run counts as one task."
+    "interval resamples the tasks (a percentile bootstrap, seeded); a task with one run counts as one task. "
+    "It compares its sides on the tasks where the sweep runs every side (an arm run on some tasks only: "
+    "on those)."
 )
 
 
