@@ -38,7 +38,7 @@ import yaml
 from raps.sweep import fields
 from raps.sweep.archive import sweep_label
 from raps.sweep.experiment import load, parse
-from raps.sweep.results import load_records, param_text, trial_metrics
+from raps.sweep.results import experiment_records, param_text, trial_metrics
 
 RL, DEMOS = "rl", "plan-demos"
 PRIMITIVES = "primitives"
@@ -47,14 +47,10 @@ PRIMITIVES = "primitives"
 def solved_by_task(sweep_dir: Path, experiment) -> tuple[dict[str, list[float]], list[str]]:
     """(task -> the finished primitive runs' `solved` (0/1), the primitive trials not finished yet), from
     a sweep of `experiment` (checked)."""
-    sweep, records = load_records(sweep_dir)
-    if (sweep.get("name"), sweep.get("scale")) != (experiment.name, experiment.scale):
-        raise SystemExit(
-            f"{sweep_dir} is a sweep of {sweep.get('name')!r} at the {sweep.get('scale')!r} scale, not of "
-            f"{experiment.name!r} at the {experiment.scale!r} scale"
-        )
-    if not experiment.matches(sweep):
-        raise SystemExit(f"{sweep_dir}: its trials are not this file's (the experiment changed since it ran)")
+    try:
+        records = experiment_records(sweep_dir, experiment)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     out: dict[str, list[float]] = {}
     waiting = []
     for record in records:

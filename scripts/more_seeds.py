@@ -26,19 +26,15 @@ from pathlib import Path
 import yaml
 
 from raps.sweep.experiment import load, parse
-from raps.sweep.results import load_records, param_text, trial_metrics
+from raps.sweep.results import experiment_records, param_text, trial_metrics
 
 
 def progress_by_task(sweep_dir: Path, stage_one, arm_axis: str) -> dict[str, dict[str, list[float]]]:
     """task -> arm -> the finished runs' progress (0/1), from a sweep of `stage_one` (checked)."""
-    sweep, records = load_records(sweep_dir)
-    if (sweep.get("name"), sweep.get("scale")) != (stage_one.name, stage_one.scale):
-        raise SystemExit(
-            f"{sweep_dir} is a sweep of {sweep.get('name')!r} at the {sweep.get('scale')!r} scale, not of "
-            f"{stage_one.name!r} at the {stage_one.scale!r} scale"
-        )
-    if not stage_one.matches(sweep):
-        raise SystemExit(f"{sweep_dir}: its trials are not this file's (the experiment changed since it ran)")
+    try:
+        records = experiment_records(sweep_dir, stage_one)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     out: dict[str, dict[str, list[float]]] = {}
     for record in records:
         if record.status != "done":

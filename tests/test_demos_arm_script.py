@@ -3,7 +3,6 @@ hand-written sweep directory of a small experiment at the committed plans' place
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -16,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
 import demos_arm  # noqa: E402
+from handmade_sweep import write_sweep  # noqa: E402
 
 from raps.sweep import fields  # noqa: E402
 from raps.sweep.archive import reusable_trials  # noqa: E402
@@ -61,26 +61,8 @@ def _sweep(tmp_path: Path, unfinished: tuple = ()) -> tuple[Path, Path]:
     path.write_text(EXPERIMENT)
     exp = load(path, "cpu")
     directory = tmp_path / "sweeps" / "unit-demos-cpu"
-    trials = {}
-    for t in exp.trials():
-        trials[t.id] = {"params": t.params, "argv": t.argv}
-        run, state = directory / "runs" / t.id, directory / "trials" / t.id
-        run.mkdir(parents=True)
-        state.mkdir(parents=True)
-        success = 1.0 if (t.params["task"], t.params["control"]) in SOLVED else 0.0
-        last = t.overrides["total_steps"]
-        with open(run / "metrics.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["env_steps", "updates", "eval_success", "eval_return"])
-            writer.writeheader()
-            writer.writerow({"env_steps": last // 2, "updates": 0, "eval_success": 0.0, "eval_return": 0.0})
-            writer.writerow(
-                {"env_steps": last, "updates": 5, "eval_success": success, "eval_return": success}
-            )
-        (state / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n"}]}))
-        if (t.params["task"], t.params["control"]) not in unfinished:
-            (state / "done.json").write_text(json.dumps({"evaluations": {}}))
-    sweep = {"name": exp.name, "scale": "cpu", "axes": exp.axes, "fingerprint": exp.fingerprint()}
-    (directory / "sweep.json").write_text(json.dumps({**sweep, "replicates": ["seed"], "trials": trials}))
+    success = {(task, control): 1.0 for task, control in SOLVED}
+    write_sweep(directory, exp, lambda p: success.get((p["task"], p["control"]), 0.0), unfinished)
     return path, directory
 
 

@@ -92,6 +92,20 @@ def load_records(directory: Path) -> tuple[dict, list[TrialRecord]]:
     return sweep, records
 
 
+def experiment_records(directory: str | Path, experiment) -> list[TrialRecord]:
+    """The trial records of a sweep directory or archive that must be a sweep of `experiment` (a parsed
+    experiment file) at its scale, with its trials: else a ValueError naming the mismatch."""
+    sweep, records = load_records(directory)
+    if (sweep.get("name"), sweep.get("scale")) != (experiment.name, experiment.scale):
+        raise ValueError(
+            f"{directory} is a sweep of {sweep.get('name')!r} at the {sweep.get('scale')!r} scale, not of "
+            f"{experiment.name!r} at the {experiment.scale!r} scale"
+        )
+    if not experiment.matches(sweep):
+        raise ValueError(f"{directory}: its trials are not this file's (the experiment changed since it ran)")
+    return records
+
+
 def _float(value) -> float | None:
     try:
         return float(value)
