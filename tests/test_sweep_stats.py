@@ -321,16 +321,30 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     raw_waits = one_side + [dataclasses.replace(records[1], id="raw-more", status="pending", rows=[])]
     assert records[1].params == {"task": "t00", "control": "raw", "seed": 0}
     assert evaluate_claims([more], list(grid), grid, raw_waits)[0].holds == "holds"
-    # A later stage (more seeds on some tasks) still running: every task has runs, but not all its trials.
-    staged = records + [
-        dataclasses.replace(r, id=r.id + "-s1", params={**r.params, "seed": 1}, status="pending", rows=[])
-        for r in records
-        if r.params["task"] in ("t00", "t01")
-    ]
-    (waiting,) = evaluate_claims([more], list(grid), grid, staged)
+
+    # A second seed planned on every task, finished on some: waited for (it enters the mean over tasks).
+    def seed_one(keep_done) -> list:
+        return [
+            dataclasses.replace(r, id=r.id + "-s1", params={**r.params, "seed": 1})
+            if keep_done(r)
+            else dataclasses.replace(
+                r, id=r.id + "-s1", params={**r.params, "seed": 1}, status="pending", rows=[]
+            )
+            for r in records
+        ]
+
+    everywhere = records + seed_one(lambda r: r.params["task"] >= "t02")
+    (waiting,) = evaluate_claims([more], list(grid), grid, everywhere)
     assert waiting.holds == "inconclusive" and "4 trials of its sides have not finished" in waiting.statistic
-    failed = [dataclasses.replace(r, status="failed") if r.status == "pending" else r for r in staged]
+    failed = [dataclasses.replace(r, status="failed") if r.status == "pending" else r for r in everywhere]
     assert evaluate_claims([more], list(grid), grid, failed)[0].holds == "holds"  # failed: not waited for
+    # A later stage (more seeds on some tasks only) still running: its seeds never enter the mean over
+    # tasks (the seeds every task has), so the claim is decided without waiting for them.
+    staged = records + [r for r in seed_one(lambda r: False) if r.params["task"] in ("t00", "t01")]
+    (staged_waiting,) = evaluate_claims([more], list(grid), grid, staged)
+    assert staged_waiting.holds == "holds", staged_waiting
+    assert "4 trials of its sides still to run, outside the seeds every task has" in staged_waiting.statistic
+    assert staged_waiting.statistic.startswith(r_more.statistic.split(";")[0])
     # That stage done, its seeds without progress: the mean over tasks stays the seed every task has
     # (averaging the chosen tasks over 3 runs and the rest over 1 would bias it low).
     later = [

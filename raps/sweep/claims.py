@@ -509,6 +509,27 @@ def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
     return kept, note
 
 
+def _planned_common(claim: dict, planned: list[dict], replicates) -> set | None:
+    """The replicate values (seeds) that every task will have on every side once all of `planned` (the
+    params of the finished, pending and unfinished trials) has finished, or None for all of them (every
+    task planned with the same ones). A trial outside that set can never enter a claim across tasks
+    (`_common_replicates` keeps at most these), so a claim need not wait for it."""
+    if not replicates:
+        return None
+    from raps.sweep.results import param_text
+
+    seen: dict[tuple[int, str], set] = {}
+    for i, side in enumerate((claim["left"], claim["right"])):
+        for params in planned:
+            if _side_matches(side, params):
+                key = tuple(param_text(params.get(a)) for a in replicates)
+                seen.setdefault((i, param_text(params.get("task"))), set()).add(key)
+    if not seen:
+        return None
+    common = set.intersection(*seen.values())
+    return None if all(v == common for v in seen.values()) else common
+
+
 def _tasks_of_sides(claim: dict, grid: dict, records) -> list[str]:
     """The grid's tasks on which the sweep has trials (in any state) of every side of a claim: an arm
     that an extra grid runs on some tasks only (e.g. demonstrations where the planner found a plan) is
@@ -535,10 +556,12 @@ def _across_tasks(
     (left minus right, paired by task, for two sides), its interval from resampling the tasks, over the
     replicates (seeds) every task has (`_common_replicates`). Decided only once every task of `grid_tasks`
     (those with trials of every side, `_tasks_of_sides`) has finished runs on each side and no trial of a
-    side is still to run (`waiting`: the params of the pending and unfinished trials; a sweep's later
-    stage adds runs to tasks that have some). Until then the statistic is of the runs so far, the verdict
-    inconclusive."""
+    side that could enter the statistic is still to run (`waiting`: the params of the pending and
+    unfinished trials). A later stage's seeds on some tasks only never enter it (`_planned_common`), so
+    they are not waited for; seeds planned on every task are. Until then the statistic is of the runs so
+    far, the verdict inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
+    planned = _planned_common(claim, [p for p, _ in trials] + list(waiting), replicates)
     trials, common_note = _common_replicates(claim, trials, replicates)
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
@@ -566,12 +589,22 @@ def _across_tasks(
     missing = [t for t in grid_tasks if t not in tasks]
     from raps.sweep.results import param_text
 
-    to_run = [
+    of_sides = [
         p
         for p in waiting
         if param_text(p.get("task")) in grid_tasks
         and (_side_matches(claim["left"], p) or _side_matches(claim["right"], p))
     ]
+
+    def enters(params: dict) -> bool:
+        return planned is None or tuple(param_text(params.get(a)) for a in replicates) in planned
+
+    to_run = [p for p in of_sides if enters(p)]
+    if len(to_run) < len(of_sides):
+        statistic += (
+            f" ({len(of_sides) - len(to_run)} trials of its sides still to run, outside the seeds every "
+            "task has, cannot change it)"
+        )
     if missing and verdict != INCONCLUSIVE:
         verdict = INCONCLUSIVE
         statistic += f" (so far: {len(missing)} of {len(grid_tasks)} tasks lack finished runs on a side)"

@@ -332,7 +332,7 @@ ACROSS_NOTE = (
     "the mean over tasks (left minus right, paired by task), and its "
     "interval resamples the tasks (a percentile bootstrap, seeded); a task with one run counts as one task. "
     "It compares its sides on the tasks where the sweep runs every side (an arm run on some tasks only: "
-    "on those)."
+    "on those), and is decided once every trial that could enter it has finished (not those seeds)."
 )
 
 
