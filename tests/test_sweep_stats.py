@@ -401,6 +401,15 @@ def test_the_per_task_figure_and_the_planner_ceiling(tmp_path):
         "progress": 1.0,
         "solved": 1.0,
     }
+    from raps.sweep.figures import count_text
+
+    assert count_text(table["primitives"]) == "solved 5, progress 5 of 10 tasks"
+    # A task with more runs (a later stage's seeds) counts where any of them did, and the text says so.
+    more = {
+        **table["raw"],
+        "metaworld-t09": {"runs": 3.0, "late_success": 0.0, "progress": 1 / 3, "solved": 0.0},
+    }
+    assert count_text(more) == "solved 0, progress 1 of 10 tasks (on any run)"
     plans = tmp_path / "plans"
     plans.mkdir()
     # name, task, horizon searched in, decisions it took, success, extra (start offset, another arm)

@@ -600,10 +600,14 @@ def task_table(
 
 
 def count_text(cells: dict[str, dict[str, float]]) -> str:
-    """'solved 3, progress 12 of 50 tasks' (a task counts where any of its runs did)."""
+    """'solved 3, progress 12 of 50 tasks': a task counts where any of its runs did, which the text says
+    once a task has several runs (a task given more seeds then has more chances to count)."""
     solved = sum(c["solved"] > 0 for c in cells.values())
     progress = sum(c["progress"] > 0 for c in cells.values())
-    return f"solved {solved}, progress {progress} of {len(cells)} tasks"
+    several = any(c.get("runs", 1.0) > 1 for c in cells.values())
+    return f"solved {solved}, progress {progress} of {len(cells)} tasks" + (
+        " (on any run)" if several else ""
+    )
 
 
 def plot_task_counts(

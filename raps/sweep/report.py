@@ -531,8 +531,9 @@ def _tasks_section(sweep, records, late_fraction, ceiling_dir, ceiling, horizon)
         "## Tasks solved and with progress",
         "",
         "Per run: **solved** = late success >= 0.8; **progress** = some evaluation after the first "
-        "gradient update succeeded (success > 0). A task counts for an arm where any of its runs did; "
-        "the claims across tasks weigh each task by the share of its runs instead.",
+        "gradient update succeeded (success > 0). A task counts for an arm where any of its runs did (a "
+        "task given more seeds has more chances); the claims across tasks weigh each task by the share "
+        "of its runs among the seeds every task has instead.",
         "",
     ]
     rows = [[arm, str(len(cells)), count_text(cells)] for arm, cells in table.items()]

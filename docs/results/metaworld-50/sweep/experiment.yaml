@@ -1,6 +1,6 @@
 # All 50 Meta-World tasks (appendix, the 50-task figure): primitives vs raw actions, sparse reward,
 # one placement per task for every seed (task seed 42, as the original code builds every task).
-name: metaworld-50
+name: metaworld-50-seeds
 description: >-
   Every Meta-World v3 task: RL over primitives vs raw actions, sparse reward. The paper: primitives
   solve or make progress on up to 43 tasks, raw actions on few.
@@ -46,6 +46,11 @@ claims:
     holds: most
 scales:
   cpu:
+    # Stage 2 (scripts/more_seeds.py): seeds [1, 2] on the 18 tasks where a stage-1 run
+    # made progress; the grid's trials are stage 1's (raps sweep ... --reuse STAGE1_SWEEP).
+    extra_grids:
+      - seed: [1, 2]
+        task: [metaworld-button-press, metaworld-button-press-wall, metaworld-coffee-button, metaworld-dial-turn, metaworld-door-close, metaworld-door-unlock, metaworld-drawer-close, metaworld-drawer-open, metaworld-faucet-open, metaworld-hammer, metaworld-handle-press, metaworld-handle-press-side, metaworld-plate-slide, metaworld-plate-slide-side, metaworld-reach, metaworld-reach-wall, metaworld-window-close, metaworld-window-open]
     # SAC from state, one seed, budgets in env steps: what 10 CPU minutes bought each arm on the 2-core
     # AMD EPYC VM of the first trials (family 25 model 1; median over its 10 finished time-budgeted
     # trials: 13,855 primitive, 21,250 raw env steps). A CPU-time budget is not the same amount of work
