@@ -144,6 +144,11 @@ def test_bootstrap_intervals_are_seeded_and_the_statistics_are_rliables():
     assert stats.interval(strata, stats.improvement(2), seed=6) != a or a.low == a.high
     x, y = rng.integers(0, 3, (5, 1)).astype(float), rng.integers(0, 3, (4, 1)).astype(float)
     assert stats.improvement(1)(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))
+    # Equal shares that floating point computed apart (a late success of 0.2 from two runs' evaluations)
+    # tie, and count half, not as a win; a real difference still wins.
+    apart = np.array([sum([0.0, 0.2, 0.4]) / 3]), np.array([sum([0.0, 0.0, 0.6]) / 3])
+    assert apart[0][0] != apart[1][0] and stats.improvement(1)(*apart) == 0.5
+    assert stats.improvement(1)(np.array([0.2 + 1e-6]), np.array([0.2])) == 1.0
     z = rng.random(17)
     assert stats.iqm(z) == pytest.approx(metrics.aggregate_iqm(z.reshape(-1, 1)))
     # NumPy's global generator is left alone.
