@@ -350,6 +350,31 @@ def test_a_claim_across_tasks_resamples_tasks_and_decides_from_one_seed_each():
     assert staged_waiting.holds == "holds", staged_waiting
     assert "4 trials of its sides still to run, outside the seeds every task has" in staged_waiting.statistic
     assert staged_waiting.statistic.startswith(r_more.statistic.split(";")[0])
+    # A failed trial is retried by a resume: it still plans its seed, so the others of that seed are
+    # waited for (were it dropped, seed 1 would look absent from t00 and the claim decided too early).
+    one_failed = [
+        dataclasses.replace(r, status="failed")
+        if r.params == {"task": "t00", "control": "primitives", "seed": 1}
+        else r
+        for r in everywhere
+    ]
+    (retried,) = evaluate_claims([more], list(grid), grid, one_failed)
+    assert retried.holds == "inconclusive" and "3 trials of its sides have not finished" in retried.statistic
+    # Tasks with no seed in common (seed 0 on some, 1 on others) keep every run, so a pending run of any
+    # seed enters the statistic and is waited for.
+    disjoint = [
+        dataclasses.replace(r, params={**r.params, "seed": 1}) if int(r.params["task"][1:]) % 2 else r
+        for r in records
+    ]
+    disjoint += [
+        dataclasses.replace(r, id=r.id + "-s2", params={**r.params, "seed": 2}, status="pending", rows=[])
+        for r in records
+        if r.params["task"] == "t00"
+    ]
+    (no_common,) = evaluate_claims([more], list(grid), grid, disjoint)
+    assert (
+        no_common.holds == "inconclusive" and "2 trials of its sides have not finished" in no_common.statistic
+    )
     # That stage done, its seeds without progress: the mean over tasks stays the seed every task has
     # (averaging the chosen tasks over 3 runs and the rest over 1 would bias it low).
     later = [

@@ -374,7 +374,9 @@ def evaluate_claims(
             tasks = _tasks_of_sides(claim, grid, records)
             waiting = [r.params for r in records if r.status in ("pending", "unfinished")]
             trials = [(r.params, metrics[r.id]) for r in done]
-            out.append(_across_tasks(claim, trials, tasks, waiting, replicates, len(grid.get("task", []))))
+            every = [r.params for r in records]
+            of_tasks = len(grid.get("task", []))
+            out.append(_across_tasks(claim, trials, tasks, waiting, replicates, of_tasks, every))
             continue
         wall = _wall_clock(metric) or (
             isinstance(claim["right"], dict) and _wall_clock(claim["right"].get("metric", ""))
@@ -509,11 +511,13 @@ def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
     return kept, note
 
 
-def _planned_common(claim: dict, planned: list[dict], replicates) -> set | None:
-    """The replicate values (seeds) that every task will have on every side once all of `planned` (the
-    params of the finished, pending and unfinished trials) has finished, or None for all of them (every
-    task planned with the same ones). A trial outside that set can never enter a claim across tasks
-    (`_common_replicates` keeps at most these), so a claim need not wait for it."""
+def _planned_common(claim: dict, planned: list[dict], replicates, tasks: list[str]) -> set | None:
+    """The replicate values (seeds) that every one of `tasks` will have on every side once all of
+    `planned` (the params of every trial of the sweep: finished, pending, unfinished, and failed, which a
+    resume retries) has finished, or None for all of them (the same ones planned everywhere, or none in
+    common, where `_common_replicates` keeps every run). A trial outside that set can never enter a
+    claim across tasks (`_common_replicates` keeps at most these), so a claim need not wait for it. Only
+    the compared tasks count: a task that one side runs alone could fail and stop narrowing the set."""
     if not replicates:
         return None
     from raps.sweep.results import param_text
@@ -521,13 +525,13 @@ def _planned_common(claim: dict, planned: list[dict], replicates) -> set | None:
     seen: dict[tuple[int, str], set] = {}
     for i, side in enumerate((claim["left"], claim["right"])):
         for params in planned:
-            if _side_matches(side, params):
+            if param_text(params.get("task")) in tasks and _side_matches(side, params):
                 key = tuple(param_text(params.get(a)) for a in replicates)
                 seen.setdefault((i, param_text(params.get("task"))), set()).add(key)
     if not seen:
         return None
     common = set.intersection(*seen.values())
-    return None if all(v == common for v in seen.values()) else common
+    return None if not common or all(v == common for v in seen.values()) else common
 
 
 def _tasks_of_sides(claim: dict, grid: dict, records) -> list[str]:
@@ -551,17 +555,21 @@ def _across_tasks(
     waiting: list[dict] = (),
     replicates=("seed",),
     of_tasks: int | None = None,
+    every: list[dict] = (),
 ) -> ClaimResult:
     """A claim about how many tasks (`across: task`): the mean over tasks of each task's mean metric
     (left minus right, paired by task, for two sides), its interval from resampling the tasks, over the
     replicates (seeds) every task has (`_common_replicates`). Decided only once every task of `grid_tasks`
     (those with trials of every side, `_tasks_of_sides`) has finished runs on each side and no trial of a
     side that could enter the statistic is still to run (`waiting`: the params of the pending and
-    unfinished trials). A later stage's seeds on some tasks only never enter it (`_planned_common`), so
-    they are not waited for; seeds planned on every task are. Until then the statistic is of the runs so
+    unfinished trials; `every`: the params of all the sweep's trials). A later stage's seeds on some
+    tasks only never enter it (`_planned_common`), so they are not waited for; seeds planned on every
+    task are. Until then the statistic is of the runs so
     far, the verdict inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
-    planned = _planned_common(claim, [p for p, _ in trials] + list(waiting), replicates)
+    planned = _planned_common(
+        claim, list(every) or [p for p, _ in trials] + list(waiting), replicates, grid_tasks
+    )
     trials, common_note = _common_replicates(claim, trials, replicates)
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
