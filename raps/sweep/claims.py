@@ -483,25 +483,15 @@ def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
     over tasks low on both sides. The extra seeds still count in the claims per task."""
     if not replicates:
         return trials, ""
-    from raps.sweep.results import param_text
-
     metric = claim.get("metric", DEFAULT_METRIC)
 
-    def key(params: dict) -> tuple[str, ...]:
-        return tuple(param_text(params.get(a)) for a in replicates)
+    def has_metric(side, params: dict, m: dict) -> bool:
+        return (side.get("metric", metric) if isinstance(side, dict) else metric) in m
 
-    seen: dict[tuple[int, str], set] = {}
-    for i, side in enumerate((claim["left"], claim["right"])):
-        side_metric = side.get("metric", metric) if isinstance(side, dict) else metric
-        for params, m in trials:
-            if side_metric in m and _side_matches(side, params):
-                seen.setdefault((i, param_text(params.get("task"))), set()).add(key(params))
-    if not seen:
+    seen, common = _replicates_by_cell(claim, trials, replicates, has_metric)
+    if common is None:
         return trials, ""
-    common = set.intersection(*seen.values())
-    if not common or all(v == common for v in seen.values()):
-        return trials, ""
-    kept = [(p, m) for p, m in trials if key(p) in common]
+    kept = [(p, m) for p, m in trials if _replicate_key(p, replicates) in common]
     values = ", ".join("/".join(k) for k in sorted(common))
     left_out = sum(len(v - common) for v in seen.values())
     note = (
@@ -511,27 +501,44 @@ def _common_replicates(claim: dict, trials, replicates) -> tuple[list, str]:
     return kept, note
 
 
-def _planned_common(claim: dict, planned: list[dict], replicates, tasks: list[str]) -> set | None:
-    """The replicate values (seeds) that every one of `tasks` will have on every side once all of
-    `planned` (the params of every trial of the sweep: finished, pending, unfinished, and failed, which a
-    resume retries) has finished, or None for all of them (the same ones planned everywhere, or none in
-    common, where `_common_replicates` keeps every run). A trial outside that set can never enter a
-    claim across tasks (`_common_replicates` keeps at most these), so a claim need not wait for it. Only
-    the compared tasks count: a task that one side runs alone could fail and stop narrowing the set."""
-    if not replicates:
-        return None
+def _replicate_key(params: dict, replicates) -> tuple[str, ...]:
+    from raps.sweep.results import param_text
+
+    return tuple(param_text(params.get(a)) for a in replicates)
+
+
+def _replicates_by_cell(claim: dict, trials, replicates, counts) -> tuple[dict, set | None]:
+    """{(side index, task): the replicate keys of its (params, metrics) `trials` that `counts(side,
+    params, metrics)` accepts}, and the keys every cell has: None where they restrict nothing (no
+    cells, none in common, or every cell alike), and every run is kept."""
     from raps.sweep.results import param_text
 
     seen: dict[tuple[int, str], set] = {}
     for i, side in enumerate((claim["left"], claim["right"])):
-        for params in planned:
-            if param_text(params.get("task")) in tasks and _side_matches(side, params):
-                key = tuple(param_text(params.get(a)) for a in replicates)
+        for params, m in trials:
+            if counts(side, params, m) and _side_matches(side, params):
+                key = _replicate_key(params, replicates)
                 seen.setdefault((i, param_text(params.get("task"))), set()).add(key)
     if not seen:
-        return None
+        return seen, None
     common = set.intersection(*seen.values())
-    return None if not common or all(v == common for v in seen.values()) else common
+    return seen, None if not common or all(v == common for v in seen.values()) else common
+
+
+def _planned_common(claim: dict, planned: list[dict], replicates, tasks: list[str]) -> set | None:
+    """`_replicates_by_cell`'s common keys once all of `planned` (the params of every trial of the
+    sweep: finished, pending, unfinished, and failed, which a resume retries) has finished. A trial
+    outside them can never enter a claim across tasks (`_common_replicates` keeps at most these), so
+    a claim need not wait for it. Only the compared `tasks` count: a task that one side runs alone
+    could fail and stop narrowing the set."""
+    if not replicates:
+        return None
+    from raps.sweep.results import param_text
+
+    def compared(side, params: dict, m) -> bool:
+        return param_text(params.get("task")) in tasks
+
+    return _replicates_by_cell(claim, [(p, None) for p in planned], replicates, compared)[1]
 
 
 def _tasks_of_sides(claim: dict, grid: dict, records) -> list[str]:
@@ -562,14 +569,12 @@ def _across_tasks(
     replicates (seeds) every task has (`_common_replicates`). Decided only once every task of `grid_tasks`
     (those with trials of every side, `_tasks_of_sides`) has finished runs on each side and no trial of a
     side that could enter the statistic is still to run (`waiting`: the params of the pending and
-    unfinished trials; `every`: the params of all the sweep's trials). A later stage's seeds on some
-    tasks only never enter it (`_planned_common`), so they are not waited for; seeds planned on every
-    task are. Until then the statistic is of the runs so
-    far, the verdict inconclusive."""
+    unfinished trials; `every`: the params of all the sweep's trials, without which everything
+    waiting is waited for). A later stage's seeds on some tasks only never enter it
+    (`_planned_common`), so they are not waited for; seeds planned on every task are. Until then the
+    statistic is of the runs so far, the verdict inconclusive."""
     metric, op = claim.get("metric", DEFAULT_METRIC), claim["op"]
-    planned = _planned_common(
-        claim, list(every) or [p for p, _ in trials] + list(waiting), replicates, grid_tasks
-    )
+    planned = _planned_common(claim, list(every), replicates, grid_tasks)
     trials, common_note = _common_replicates(claim, trials, replicates)
     left, _ = _values(claim["left"], metric, trials, {})
     right = claim["right"]
@@ -604,10 +609,7 @@ def _across_tasks(
         and (_side_matches(claim["left"], p) or _side_matches(claim["right"], p))
     ]
 
-    def enters(params: dict) -> bool:
-        return planned is None or tuple(param_text(params.get(a)) for a in replicates) in planned
-
-    to_run = [p for p in of_sides if enters(p)]
+    to_run = [p for p in of_sides if planned is None or _replicate_key(p, replicates) in planned]
     if len(to_run) < len(of_sides):
         statistic += (
             f" ({len(of_sides) - len(to_run)} trials of its sides still to run, outside the seeds every "

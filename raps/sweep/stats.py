@@ -116,17 +116,15 @@ def iqm(*strata: np.ndarray) -> float:
     return float(np.sum(values * kept) / np.sum(kept))
 
 
-#: Two values closer than this (relative to their size, or absolutely near 0) are a tie: a late success
-#: of 0.2 is 0.20000000000000004 from one run's evaluations and 0.19999999999999998 from another's.
-TIE_WITHIN = 1e-9
-
-
 def _improvement(x: np.ndarray, y: np.ndarray) -> float:
     """P(X > Y) of one task, ties counted half: rliable's probability_of_improvement (SciPy's
     Mann-Whitney U over n*m), computed here with NumPy for the same reason as `iqm`; values equal
-    within floating-point rounding (`TIE_WITHIN`) tie."""
+    within floating-point rounding tie (a late success of 0.2 is 0.20000000000000004 from one run's
+    evaluations and 0.19999999999999998 from another's)."""
+    from raps.sweep.results import EQUAL_WITHIN
+
     x, y = np.ravel(x)[:, None], np.ravel(y)[None, :]
-    tie = np.isclose(x, y, rtol=TIE_WITHIN, atol=TIE_WITHIN)
+    tie = np.isclose(x, y, rtol=EQUAL_WITHIN, atol=EQUAL_WITHIN)
     return float(np.mean((x > y) & ~tie) + 0.5 * np.mean(tie))
 
 
