@@ -541,6 +541,23 @@ def test_figure_colours_tell_every_kitchen_primitive_apart():
     assert len({matplotlib.colors.to_hex(c) for c in colours.values()}) == len(PRIMITIVE_NAMES) >= 12
 
 
+def test_an_arm_added_later_takes_a_new_colour_and_the_others_keep_theirs():
+    from raps.sweep.figures import arm_colors
+    from raps.sweep.results import TrialRecord
+
+    def record(task, control, variant):
+        params = {"task": task, "control": control, "variant": variant, "seed": 0}
+        return TrialRecord(id=f"{task}_{control}_{variant}", params=params, status="done")
+
+    lines = ["control", "variant"]
+    grid = [record(t, c, "rl") for t in ("a", "b") for c in ("raw", "primitives")]
+    before = arm_colors(grid, lines)
+    after = arm_colors(grid + [record("b", "primitives", "demos")], lines)
+    # The experiment's order, not the alphabet's: raw was listed first, and the new arm comes last.
+    assert list(before) == ["raw, rl", "primitives, rl"]
+    assert after == {**before, "primitives, demos": "C2"} and before["raw, rl"] == "C0"
+
+
 def _without_figures(monkeypatch) -> None:
     """REPORT.md without drawing its figures (tests of its text; the figures have their own tests)."""
     from raps.sweep import report

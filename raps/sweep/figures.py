@@ -231,6 +231,13 @@ def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[Tri
     return out
 
 
+def arm_colors(records: list[TrialRecord], lines: list[str]) -> dict[str, str]:
+    """One colour per arm for every figure of a report, in the order the arms' first trials come in the
+    sweep (the experiment file's order), so that an arm added later (a variant in an extra grid) takes
+    the next colour and the others keep theirs."""
+    return _colors(list(_by_line(records, lines)))
+
+
 def plot_curves(
     sweep: dict, records: list[TrialRecord], out: Path, y: str = "eval_success", stem: str = "curves"
 ) -> list[Path]:
@@ -238,7 +245,7 @@ def plot_curves(
     panel per task, each line drawn to its longest seed (`_plot_lines`)."""
     panel, lines = layout(sweep)
     panels = _panels(records, panel)
-    colors = _colors(sorted(_by_line(records, lines)))
+    colors = arm_colors(records, lines)
     paths = []
     for x, xlabel in X_LABELS.items():
         if not any(r.rows and r.rows[-1].get(x) not in (None, "") for r in records):
@@ -325,7 +332,7 @@ def plot_unique(sweep: dict, records: list[TrialRecord], out: Path) -> Path | No
     if not with_usage:
         return None
     panels = {"all tasks": with_usage, **_panels(with_usage, panel)} if panel else {"all": with_usage}
-    colors = _colors(sorted(_by_line(with_usage, lines)))
+    colors = arm_colors(records, lines)
     plt, fig, axes = _figure(len(panels))
     for ax, (name, group) in zip(axes, panels.items()):
         _plot_lines(
@@ -345,8 +352,8 @@ def plot_final_bars(sweep: dict, records: list[TrialRecord], out: Path) -> Path:
     panel, lines = layout(sweep)
     done = [r for r in records if r.status == "done"]
     tasks = list(_panels(done, panel)) or ["all"]
-    labels = sorted(_by_line(done, lines))
-    colors = _colors(labels)
+    labels = list(_by_line(done, lines))
+    colors = arm_colors(records, lines)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(max(6.0, 0.35 * len(tasks) * max(1, len(labels))), 4.0))
     width = 0.8 / max(1, len(labels))
@@ -480,7 +487,7 @@ def plot_aggregates(
     if not _several_tasks(scores[SCORES[0]]):
         return []
     arms = list(scores[SCORES[0]])
-    colors = _colors(sorted(_by_line(records, layout(sweep)[1])))
+    colors = arm_colors(records, layout(sweep)[1])
     name = f"{sweep['name']} ({sweep['scale']})"
     caption = f"95% stratified-bootstrap intervals ({stats.REPS} resamples of each task's seeds)"
     paths = [
@@ -627,8 +634,8 @@ def plot_task_counts(
     tasks = sorted({t for cells in table.values() for t in cells})
     if len(tasks) < MANY_TASKS:
         return None
-    arms = [a for a in sorted(_by_line(records, layout(sweep)[1])) if a in table]
-    colors = _colors(sorted(_by_line(records, layout(sweep)[1])))
+    arms = [a for a in _by_line(records, layout(sweep)[1]) if a in table]
+    colors = arm_colors(records, layout(sweep)[1])
     ceiling = ceiling or {}
 
     def rank(task: str):
