@@ -95,9 +95,10 @@ class Report:
     """Output directory (default: SWEEP_DIR/report; needed with several sweeps)."""
     archive: bool = False
     """Also write OUT/sweep (with several sweeps OUT/<name>/sweep): the finished trials without
-    checkpoints (merged into an earlier archive of the same experiment); the report is then made from
-    it. Copy it to <storage>/<name>-<scale> and `raps sweep FILE --resume` to continue the sweep on
-    another machine."""
+    checkpoints (merged into an earlier archive of the same experiment, or replacing another
+    experiment's archive whose every finished trial this sweep took over with --reuse); the report is
+    then made from it. Copy it to <storage>/<name>-<scale> and `raps sweep FILE --resume` to continue
+    the sweep on another machine."""
     late_fraction: float = 0.2
     """The share of each run's budget whose evaluations make its late_success and held (the claims'
     default metric), in (0, 1]."""

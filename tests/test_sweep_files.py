@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -770,6 +771,58 @@ def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_swe
         )
     assert len(list((directory / "runs").glob("*.before-reuse-*"))) == 1
     assert reuse_finished(directory, exp.trials(), [source]) == {}  # done now: nothing more to take
+
+
+def test_an_extended_experiment_replaces_the_archive_it_took_over_and_nothing_else(tmp_path, capsys):
+    """An experiment that reused every finished trial of an archive (the same grid with another arm)
+    archives over it and keeps its records; one that did not take every trial over is refused."""
+    from raps.sweep.archive import archive_sweep
+
+    EXTRA = "zz-extra-arm_s0_00000000"  # sorted last: the `take` first are the earlier sweep's
+
+    def extended(where: Path, take: int) -> Path:
+        # The earlier sweep's trials, `take` of them reused from its archive, and one trial of its own.
+        _fake_sweep(where, with_usage=False, name="unit-plus")
+        record = json.loads((where / "sweep.json").read_text())
+        record["fingerprint"] = "plus"
+        first = sorted(record["trials"])[0]
+        record["trials"][EXTRA] = record["trials"][first]
+        shutil.copytree(where / "trials" / first, where / "trials" / EXTRA)
+        shutil.copytree(where / "runs" / first, where / "runs" / EXTRA)
+        (where / "sweep.json").write_text(json.dumps(record))
+        for tid in sorted(record["trials"])[:take]:
+            info = json.loads((where / "trials" / tid / "trial.json").read_text())
+            info["reused_from"] = {"sweep": "unit-cpu", "trial": tid}
+            (where / "trials" / tid / "trial.json").write_text(json.dumps(info))
+        return where
+
+    source = tmp_path / "sweeps" / "unit-cpu"
+    _fake_sweep(source, with_usage=False)
+    record = json.loads((source / "sweep.json").read_text())
+    (source / "sweep.json").write_text(json.dumps({**record, "fingerprint": "unit"}))
+    archive = archive_sweep(source, tmp_path / "docs")
+    before = sorted(p.name for p in (archive / "trials").iterdir())
+
+    partial = extended(tmp_path / "sweeps" / "partial-cpu", take=len(before) - 1)
+    with pytest.raises(ValueError, match=r"not an archive of this experiment .*1 of its finished trials"):
+        archive_sweep(partial, tmp_path / "docs")
+    assert json.loads((archive / "sweep.json").read_text())["name"] == "unit"  # untouched
+    changed = extended(tmp_path / "sweeps" / "changed-cpu", take=len(before))
+    metrics = changed / "runs" / before[0] / "metrics.csv"
+    metrics.write_text(metrics.read_text() + "30,9.0,15,1.0,1.0\n")  # not the run the archive holds
+    with pytest.raises(ValueError, match="1 of its finished trials are not this sweep's"):
+        archive_sweep(changed, tmp_path / "docs")
+
+    plus = extended(tmp_path / "sweeps" / "unit-plus-cpu", take=len(before))
+    archive = archive_sweep(plus, tmp_path / "docs")
+    assert "was the archive of unit-cpu" in capsys.readouterr().out
+    assert json.loads((archive / "sweep.json").read_text())["name"] == "unit-plus"
+    assert sorted(p.name for p in (archive / "trials").iterdir()) == [*before, EXTRA]
+    kept = archive / "superseded" / "unit-cpu"
+    assert json.loads((kept / "sweep.json").read_text())["name"] == "unit"
+    assert (kept / "experiment.yaml").exists()
+    archive_sweep(plus, tmp_path / "docs")  # the same experiment again: a merge that keeps the records
+    assert (archive / "superseded" / "unit-cpu" / "sweep.json").exists()
 
 
 def test_reuse_takes_a_run_only_if_its_recorded_config_is_the_trial_s(tmp_path):

@@ -14,7 +14,10 @@ directory. To continue the sweep elsewhere, copy the archive to `<storage>/<name
 `raps sweep FILE --storage <storage> --resume`: the archived trials are skipped.
 
 Archiving into an existing archive of the same experiment merges: a trial archived before and not
-finished in this sweep directory is kept, so no finished result is ever dropped. The storage directory
+finished in this sweep directory is kept, so no finished result is ever dropped. An archive of another
+experiment is replaced only by a sweep that took over every one of its finished trials with `--reuse`
+(an experiment extended with another arm or more seeds): its records are kept in
+`superseded/<name>-<scale>/`; any other experiment's archive is refused. The storage directory
 is written as `sweeps` (the default storage; `sweeps/<name>-<scale>/...` below it), so that an archive
 names no machine's paths."""
 
@@ -30,6 +33,8 @@ from pathlib import Path
 from raps.sweep import trial as trial_files
 
 ARCHIVE = "sweep"
+#: Where an archive keeps the records (sweep.json, experiment.yaml) of the archives it replaced.
+SUPERSEDED = "superseded"
 _TOP = ("experiment.yaml",)
 _TRIAL_FILES = (trial_files.TRIAL, trial_files.DONE)
 _RUN_FILES = ("config.json", "metrics.csv")
@@ -123,19 +128,13 @@ def archive_sweep(directory: Path, out: Path) -> Path:
     if target.resolve() == directory:
         raise ValueError(f"{directory} is already an archive; pass a sweep's storage directory")
     earlier = trial_files.read_json(target / "sweep.json") if target.exists() else None
-    if target.exists() and not _same_experiment(earlier, sweep):
-        raise ValueError(
-            f"{target} exists and is not an archive of this experiment ({sweep['name']}, "
-            f"{sweep['scale']} scale, the same trials); archive into another --out"
-        )
+    superseded = _superseded(target, earlier, directory, sweep) if target.exists() else None
     building = out / f".{ARCHIVE}.partial-{int(time.time())}"
     building.mkdir(parents=True)
     try:
         done = _done_trials(directory, sweep)
-        if earlier is not None:  # keep what was archived before and is not finished here
-            for tid in _done_trials(target, earlier):
-                if tid not in done:
-                    _copy_trial(target, building, tid, directory)
+        if target.exists():
+            _keep_earlier(target, earlier, building, superseded, done, directory)
         for tid in done:
             _copy_trial(directory, building, tid, directory)
         for name in _TOP:
@@ -154,7 +153,72 @@ def archive_sweep(directory: Path, out: Path) -> Path:
         shutil.rmtree(old)
     else:
         building.rename(target)
+    if superseded is not None:
+        kept = target / SUPERSEDED / superseded
+        print(
+            f"{target} was the archive of {superseded}: this sweep took over every finished trial of it, "
+            f"so it replaces it (its sweep.json and experiment.yaml are kept in {kept})"
+        )
     return target
+
+
+def _superseded(target: Path, earlier: dict | None, directory: Path, sweep: dict) -> str | None:
+    """None where the archive `target` is this experiment's (a merge); the name of the experiment it
+    is of where this sweep took over all its finished trials (a replacement); else a ValueError."""
+    if _same_experiment(earlier, sweep):
+        return None
+    left = _not_taken_over(target, earlier, directory, sweep)
+    if left is None or left:
+        why = f" ({len(left)} of its finished trials are not this sweep's, e.g. {left[0]})" if left else ""
+        raise ValueError(
+            f"{target} exists and is not an archive of this experiment ({sweep['name']}, "
+            f"{sweep['scale']} scale, the same trials){why}; archive into another --out, or run this "
+            "experiment with --reuse of it so that its finished trials are taken over"
+        )
+    return sweep_label(target)
+
+
+def _keep_earlier(
+    target: Path, earlier: dict, building: Path, superseded: str | None, done: list[str], directory: Path
+) -> None:
+    """Into the archive being built: the records of the archives `target` replaced before, then
+    `target`'s own records where this archive replaces it (`superseded`), else (a merge) its finished
+    trials that are not finished in this sweep."""
+    for kept in sorted((target / SUPERSEDED).glob("*")):
+        shutil.copytree(kept, building / SUPERSEDED / kept.name)
+    if superseded is not None:
+        (building / SUPERSEDED / superseded).mkdir(parents=True, exist_ok=True)
+        for name in ("sweep.json", *_TOP):
+            if (target / name).exists():
+                shutil.copy2(target / name, building / SUPERSEDED / superseded / name)
+        return
+    for tid in _done_trials(target, earlier):
+        if tid not in done:
+            _copy_trial(target, building, tid, directory)
+
+
+def _not_taken_over(target: Path, earlier: dict | None, directory: Path, sweep: dict) -> list[str] | None:
+    """The finished trials of the archive `target` (another experiment's) that the sweep in
+    `directory` did not take over as they are (a done trial whose trial.json says it was reused from
+    that archive's sweep and trial, with the same metrics.csv); None if `target` is no archive."""
+    if not isinstance(earlier, dict) or not isinstance(earlier.get("trials"), dict):
+        return None
+    label = sweep_label(target)
+    takers: dict[str, list[str]] = {}
+    for tid in _done_trials(directory, sweep):
+        info = trial_files.read_json(directory / "trials" / tid / trial_files.TRIAL, {}) or {}
+        origin = info.get("reused_from") or {}
+        if origin.get("sweep") == label:
+            takers.setdefault(origin.get("trial"), []).append(tid)
+
+    def same_metrics(old: str, new: str) -> bool:
+        paths = (target / "runs" / old / "metrics.csv", directory / "runs" / new / "metrics.csv")
+        # As text: an archive's copy has plain newlines where the csv module wrote \r\n.
+        return all(p.exists() for p in paths) and paths[0].read_text() == paths[1].read_text()
+
+    return [
+        t for t in _done_trials(target, earlier) if not any(same_metrics(t, new) for new in takers.get(t, []))
+    ]
 
 
 def _source_configs(source: Path) -> dict[str, tuple]:
