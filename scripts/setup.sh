@@ -17,7 +17,7 @@ fi
 # The environment takes about 3.5 GiB (torch, robosuite's assets, ray); a full disk otherwise shows up
 # only as pip's "No space left on device" halfway through.
 mkdir -p "$(dirname "$VENV")"
-free_kib=$(df -Pk "$(dirname "$VENV")" | awk 'NR == 2 {print $4}')
+free_kib=$(df -Pk "$(dirname "$VENV")" 2>/dev/null | awk 'NR == 2 {print $4}' || true)
 if [ -n "$free_kib" ] && [ "$free_kib" -lt $((4 * 1024 * 1024)) ]; then
   echo "setup: warning: $((free_kib / 1024)) MiB free where $VENV goes; the install needs about 3.5 GiB" >&2
 fi

@@ -776,30 +776,39 @@ def test_reuse_takes_finished_trials_with_the_same_train_config_from_another_swe
 def test_an_extended_experiment_replaces_the_archive_it_took_over_and_nothing_else(tmp_path, capsys):
     """An experiment that reused every finished trial of an archive (the same grid with another arm)
     archives over it and keeps its records; one that did not take every trial over is refused."""
-    from raps.sweep.archive import archive_sweep
+    from raps.sweep.archive import archive_sweep, reuse_finished
 
-    EXTRA = "zz-extra-arm_s0_00000000"  # sorted last: the `take` first are the earlier sweep's
+    extra = "zz-extra-arm_s0_00000000"  # the extended experiment's own trial
 
     def extended(where: Path, take: int) -> Path:
-        # The earlier sweep's trials, `take` of them reused from its archive, and one trial of its own.
+        # The earlier sweep's grid under another name, `take` of its trials taken over from the archive
+        # with --reuse (the others run here), and one trial of its own.
         _fake_sweep(where, with_usage=False, name="unit-plus")
+        data = _data(name="unit-plus")
+        data["base"]["max_minutes"] = 1.0
+        trials = sorted(parse(data, "cpu").trials(), key=lambda t: t.id)[:take]
+        for t in trials:
+            shutil.rmtree(where / "trials" / t.id)
+            shutil.rmtree(where / "runs" / t.id)
+        assert len(reuse_finished(where, trials, [archive])) == take
         record = json.loads((where / "sweep.json").read_text())
-        record["fingerprint"] = "plus"
         first = sorted(record["trials"])[0]
-        record["trials"][EXTRA] = record["trials"][first]
-        shutil.copytree(where / "trials" / first, where / "trials" / EXTRA)
-        shutil.copytree(where / "runs" / first, where / "runs" / EXTRA)
-        (where / "sweep.json").write_text(json.dumps(record))
-        for tid in sorted(record["trials"])[:take]:
-            info = json.loads((where / "trials" / tid / "trial.json").read_text())
-            info["reused_from"] = {"sweep": "unit-cpu", "trial": tid}
-            (where / "trials" / tid / "trial.json").write_text(json.dumps(info))
+        record["trials"][extra] = record["trials"][first]
+        shutil.copytree(where / "trials" / first, where / "trials" / extra)
+        shutil.copytree(where / "runs" / first, where / "runs" / extra)
+        (where / "trials" / extra / "trial.json").write_text(json.dumps({"launches": [{"node_id": "n2"}]}))
+        (where / "sweep.json").write_text(json.dumps({**record, "fingerprint": "plus"}))
         return where
 
     source = tmp_path / "sweeps" / "unit-cpu"
     _fake_sweep(source, with_usage=False)
     record = json.loads((source / "sweep.json").read_text())
     (source / "sweep.json").write_text(json.dumps({**record, "fingerprint": "unit"}))
+    empty = tmp_path / "empty" / "sweep"  # another experiment's archive with nothing finished
+    empty.mkdir(parents=True)
+    (empty / "sweep.json").write_text(json.dumps({**record, "name": "other", "fingerprint": "o"}))
+    with pytest.raises(ValueError, match="is not an archive of this experiment"):
+        archive_sweep(source, empty.parent)
     archive = archive_sweep(source, tmp_path / "docs")
     before = sorted(p.name for p in (archive / "trials").iterdir())
 
@@ -817,12 +826,16 @@ def test_an_extended_experiment_replaces_the_archive_it_took_over_and_nothing_el
     archive = archive_sweep(plus, tmp_path / "docs")
     assert "was the archive of unit-cpu" in capsys.readouterr().out
     assert json.loads((archive / "sweep.json").read_text())["name"] == "unit-plus"
-    assert sorted(p.name for p in (archive / "trials").iterdir()) == [*before, EXTRA]
+    assert sorted(p.name for p in (archive / "trials").iterdir()) == [*before, extra]
     kept = archive / "superseded" / "unit-cpu"
     assert json.loads((kept / "sweep.json").read_text())["name"] == "unit"
     assert (kept / "experiment.yaml").exists()
     archive_sweep(plus, tmp_path / "docs")  # the same experiment again: a merge that keeps the records
     assert (archive / "superseded" / "unit-cpu" / "sweep.json").exists()
+    # Resumed elsewhere from a copy of the archive and archived into a new directory: the records go too.
+    elsewhere = tmp_path / "elsewhere" / "unit-plus-cpu"
+    shutil.copytree(archive, elsewhere)
+    assert (archive_sweep(elsewhere, tmp_path / "new") / "superseded" / "unit-cpu" / "sweep.json").exists()
 
 
 def test_reuse_takes_a_run_only_if_its_recorded_config_is_the_trial_s(tmp_path):

@@ -133,8 +133,12 @@ def archive_sweep(directory: Path, out: Path) -> Path:
     building.mkdir(parents=True)
     try:
         done = _done_trials(directory, sweep)
-        if target.exists():
-            _keep_earlier(target, earlier, building, superseded, done, directory)
+        for records in sorted((directory / SUPERSEDED).glob("*")):  # resumed from a copy of an archive
+            if records.is_dir():
+                shutil.copytree(records, building / SUPERSEDED / records.name, dirs_exist_ok=True)
+        kept = (
+            _keep_earlier(target, earlier, building, superseded, done, directory) if target.exists() else None
+        )
         for tid in done:
             _copy_trial(directory, building, tid, directory)
         for name in _TOP:
@@ -153,8 +157,8 @@ def archive_sweep(directory: Path, out: Path) -> Path:
         shutil.rmtree(old)
     else:
         building.rename(target)
-    if superseded is not None:
-        kept = target / SUPERSEDED / superseded
+    if kept is not None:
+        kept = target / SUPERSEDED / kept.name
         print(
             f"{target} was the archive of {superseded}: this sweep took over every finished trial of it, "
             f"so it replaces it (its sweep.json and experiment.yaml are kept in {kept})"
@@ -168,7 +172,7 @@ def _superseded(target: Path, earlier: dict | None, directory: Path, sweep: dict
     if _same_experiment(earlier, sweep):
         return None
     left = _not_taken_over(target, earlier, directory, sweep)
-    if left is None or left:
+    if left is None or left or not _done_trials(target, earlier):  # an empty archive: nothing taken over
         why = f" ({len(left)} of its finished trials are not this sweep's, e.g. {left[0]})" if left else ""
         raise ValueError(
             f"{target} exists and is not an archive of this experiment ({sweep['name']}, "
@@ -180,21 +184,27 @@ def _superseded(target: Path, earlier: dict | None, directory: Path, sweep: dict
 
 def _keep_earlier(
     target: Path, earlier: dict, building: Path, superseded: str | None, done: list[str], directory: Path
-) -> None:
+) -> Path | None:
     """Into the archive being built: the records of the archives `target` replaced before, then
     `target`'s own records where this archive replaces it (`superseded`), else (a merge) its finished
-    trials that are not finished in this sweep."""
-    for kept in sorted((target / SUPERSEDED).glob("*")):
-        shutil.copytree(kept, building / SUPERSEDED / kept.name)
+    trials that are not finished in this sweep. Returns where `target`'s records went, if it is replaced."""
+    for records in sorted((target / SUPERSEDED).glob("*")):
+        if records.is_dir():
+            shutil.copytree(records, building / SUPERSEDED / records.name, dirs_exist_ok=True)
     if superseded is not None:
-        (building / SUPERSEDED / superseded).mkdir(parents=True, exist_ok=True)
+        place, n = building / SUPERSEDED / superseded, 1
+        while place.exists():  # the same name and scale replaced before (its fingerprint differed)
+            n += 1
+            place = building / SUPERSEDED / f"{superseded}.{n}"
+        place.mkdir(parents=True)
         for name in ("sweep.json", *_TOP):
             if (target / name).exists():
-                shutil.copy2(target / name, building / SUPERSEDED / superseded / name)
-        return
+                shutil.copy2(target / name, place / name)
+        return place
     for tid in _done_trials(target, earlier):
         if tid not in done:
             _copy_trial(target, building, tid, directory)
+    return None
 
 
 def _not_taken_over(target: Path, earlier: dict | None, directory: Path, sweep: dict) -> list[str] | None:
@@ -207,8 +217,8 @@ def _not_taken_over(target: Path, earlier: dict | None, directory: Path, sweep: 
     takers: dict[str, list[str]] = {}
     for tid in _done_trials(directory, sweep):
         info = trial_files.read_json(directory / "trials" / tid / trial_files.TRIAL, {}) or {}
-        origin = info.get("reused_from") or {}
-        if origin.get("sweep") == label:
+        origin = info.get("reused_from") if isinstance(info, dict) else None
+        if isinstance(origin, dict) and origin.get("sweep") == label:
             takers.setdefault(origin.get("trial"), []).append(tid)
 
     def same_metrics(old: str, new: str) -> bool:

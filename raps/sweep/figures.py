@@ -233,8 +233,9 @@ def _by_line(records: list[TrialRecord], lines: list[str]) -> dict[str, list[Tri
 
 def arm_colors(records: list[TrialRecord], lines: list[str]) -> dict[str, str]:
     """One colour per arm for every figure of a report, in the order the arms' first trials come in the
-    sweep (the experiment file's order), so that an arm added later (a variant in an extra grid) takes
-    the next colour and the others keep theirs."""
+    sweep (the experiment file's order): an arm whose trials come after every other arm's (a variant
+    in an extra grid, a value appended to an axis) takes the next colour and the others keep theirs; a
+    value inserted before others shifts the colours of those after it."""
     return _colors(list(_by_line(records, lines)))
 
 
